@@ -1,0 +1,14 @@
+# A landing site on the pit floor, as measured by the launcher.
+# Frame: header.frame_id is the launch frame (REP 103: origin at the launch tube exit,
+# x toward the pit, y left, z up). The launch plane is x-z after azimuth alignment.
+std_msgs/Header header
+uint32 site_id                  # sequence number of the selection (counts up per selection)
+geometry_msgs/Point position     # m, launch frame; z < 0 below the tube exit
+float64 range_m                  # m, rangefinder range along the boresight
+float64 elevation_rad            # rad, boresight elevation above the horizon (below < 0)
+float64 azimuth_rad              # rad, boresight azimuth about +z from +x (REP 103, CCW positive)
+float64 range_stddev_m           # m, 1-sigma of range_m
+float64 elevation_stddev_rad     # rad, 1-sigma of elevation_rad
+float64 slope_rad                # rad, local floor slope at the site estimated from the image
+float64 roughness_m              # m, local height spread (boulders) at the site
+float64 score                    # 1, site score from the selector (0 worst .. 1 best)

@@ -1,0 +1,32 @@
+# A complete launch plan from the trajectory solver. Launch frame (REP 103), launch plane x-z.
+# Angles in radians on the wire; the CLI prints degrees.
+std_msgs/Header header
+uint32 site_id                   # the LandingSite.site_id this plan was solved for
+bool feasible                    # false: `reason` names the violated limit and its numbers
+string reason                    # human-readable refusal or "ok"
+string model                     # "finite", "impulsive" or "paper"
+string motor                     # motor name from its RASP .eng header, e.g. "D12"
+float64 gravity_mps2             # m/s^2, scenario gravity magnitude
+float64 bot_mass_kg              # kg, launched mass of the bot incl. the loaded motor
+geometry_msgs/Point site         # m, launch frame; target landing point (y = 0)
+float64 launch_angle_rad         # rad, launch elevation above the horizon
+float64 launch_speed_mps         # m/s, speed at release
+float64 spring_compression_m     # m, spring preload stroke
+int32 stepper_target_microsteps  # microsteps, Tic target position for the preload
+float64 coast_time_s             # s, release to floor contact if the motor never fired
+geometry_msgs/Vector3 impact_velocity_mps  # m/s, launch frame, unpowered impact velocity (y = 0)
+float64 impact_speed_mps         # m/s, norm of impact_velocity_mps
+float64 thrust_axis_rad          # rad, mean-thrust axis a in the launch plane, from +x toward +z
+float64 cone_angle_rad           # rad, half-angle phi of the thrust cone about a
+float64 spin_rate_radps          # rad/s, signed spin about a (right-handed)
+float64 cone_phase_rad           # rad, cone phase alpha at ignition: thrust direction is
+                                 # cos(phi) a + sin(phi) (cos(alpha) p + sin(alpha) a x p),
+                                 # p = a turned 90 deg in the launch plane from +x toward +z
+float64[2] wheel_speeds_radps    # rad/s, spin wheel 0 (about b_z) and wheel 1 (precession)
+float64 ignition_time_s          # s after release
+float64 burn_time_s              # s, motor burn duration
+float64 predicted_touchdown_speed_mps  # m/s, solver-predicted speed at floor contact
+float64 lip_clearance_m          # m, height of the bot's lowest point above the lip at the lip
+float64 impulse_required_ns      # N*s, impulse along a needed to null the velocity
+float64 impulse_available_ns     # N*s, motor total impulse
+float64 side_impulse_ratio       # 1, |integral T exp(i w t) dt| / J at the planned spin rate

@@ -1,0 +1,45 @@
+"""ament_python package `speer`: launcher nodes, the bot's flight node and the simulated world."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "speer"
+
+# Executables: `ros2 run speer <name>` finds <prefix>/lib/speer/<name>.
+NODES = {
+    "rangefinder_node": "speer_launcher.nodes.rangefinder_node:main",
+    "camera_node": "speer_launcher.nodes.camera_node:main",
+    "site_selector_node": "speer_launcher.nodes.site_selector_node:main",
+    "trajectory_solver_node": "speer_launcher.nodes.trajectory_solver_node:main",
+    "aim_node": "speer_launcher.nodes.aim_node:main",
+    "preload_node": "speer_launcher.nodes.preload_node:main",
+    "spin_node": "speer_launcher.nodes.spin_node:main",
+    "sequencer_node": "speer_launcher.nodes.sequencer_node:main",
+    "ground_link_node": "speer_launcher.nodes.ground_link_node:main",
+    "bot_node": "speer_bot.nodes.bot_node:main",
+    "sim_world_node": "speer_sim.nodes.sim_world_node:main",
+    "bringup": "speer_launcher.nodes.bringup:main",
+    "speer": "speer_launcher.cli:main",
+}
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["speer_launcher*", "speer_bot*", "speer_sim*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
+        ("share/" + PACKAGE + "/config/motors", glob("config/motors/*.eng")),
+        ("share/" + PACKAGE + "/config/scenarios", glob("config/scenarios/*.yaml")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="SPEER flight software",
+    maintainer_email="flight-software@speer-project.org",
+    description="SPEER launcher, bot and simulator nodes",
+    license="Apache-2.0",
+    extras_require={"test": ["pytest", "hypothesis", "catkin_pkg"]},
+    entry_points={"console_scripts": [f"{name} = {target}" for name, target in NODES.items()]},
+)

@@ -1,0 +1,30 @@
+"""Exceptions shared by every node. StartupError subclasses stop a node at start with one line."""
+
+from __future__ import annotations
+
+
+class StartupError(RuntimeError):
+    """A node cannot start: bad configuration the operator must fix. Printed as one line."""
+
+
+class UnknownBackendError(StartupError, KeyError):
+    """A `backend` parameter names no registered implementation."""
+
+    def __init__(self, kind: str, name: str, known: list[str]) -> None:
+        self.kind, self.name, self.known = kind, name, known
+        super().__init__(f"unknown {kind} backend {name!r}; known backends: {', '.join(known) or '(none)'}")
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class ParameterRangeError(StartupError, ValueError):
+    """A parameter value is outside its declared range or choices."""
+
+
+class BackendError(RuntimeError):
+    """A backend operation failed. `retriable` tells the node whether to try again (reconnect)."""
+
+    def __init__(self, message: str, *, retriable: bool = True) -> None:
+        super().__init__(message)
+        self.retriable = retriable

@@ -1,0 +1,156 @@
+"""Data contract between the trajectory solver, the simulator and the ROS layer.
+
+Plain frozen dataclasses, SI units, launch frame (REP 103: origin at the tube exit, x toward the
+pit, y left, z up). The simulator consumes a LaunchSolution as *commands* (angle, compression,
+wheel speeds, attitude, ignition time) and never calls the solver's formulas to fly it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+
+class InputError(ValueError):
+    """An input (site, geometry, parameter) is malformed: NaN, infinite, out of range."""
+
+
+def require_finite(name: str, value: float, *, positive: bool = False, non_negative: bool = False) -> float:
+    """Return value as float, or raise InputError naming the input."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be a number, got {value!r}") from exc
+    if not math.isfinite(v):
+        raise InputError(f"{name} must be finite, got {v}")
+    if positive and v <= 0.0:
+        raise InputError(f"{name} must be > 0, got {v}")
+    if non_negative and v < 0.0:
+        raise InputError(f"{name} must be >= 0, got {v}")
+    return v
+
+
+@dataclass(frozen=True)
+class LaunchSite:
+    """Landing site in the launch plane: x forward (m), z up (m, negative below the tube exit)."""
+
+    x_m: float
+    z_m: float
+
+    def __post_init__(self) -> None:
+        require_finite("site x_m", self.x_m, positive=True)
+        require_finite("site z_m", self.z_m)
+
+    @classmethod
+    def from_range_elevation(cls, range_m: float, elevation_rad: float) -> LaunchSite:
+        """Rangefinder reading (range along boresight, elevation above horizon, below < 0)."""
+        r = require_finite("range_m", range_m, positive=True)
+        el = require_finite("elevation_rad", elevation_rad)
+        if not -math.pi / 2 < el < math.pi / 2:
+            raise InputError(f"elevation_rad must be within (-pi/2, pi/2), got {el}")
+        return cls(x_m=r * math.cos(el), z_m=r * math.sin(el))
+
+
+@dataclass(frozen=True)
+class PitGeometry:
+    """Pit cross-section in the launch plane.
+
+    lip_distance_m: horizontal distance to the near lip (at lip_height_m, usually 0).
+    floor_depth_m: nominal floor depth below the tube exit (positive number).
+    far_wall_distance_m: horizontal distance to the far wall at the rim.
+    overhang_m: how far the far wall's rim reaches back over the floor (0 = vertical wall);
+    the far wall under the rim is then at far_wall_distance_m + overhang_m.
+    """
+
+    lip_distance_m: float
+    floor_depth_m: float
+    far_wall_distance_m: float
+    lip_height_m: float = 0.0
+    overhang_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        require_finite("lip_distance_m", self.lip_distance_m, positive=True)
+        require_finite("floor_depth_m", self.floor_depth_m, positive=True)
+        require_finite("far_wall_distance_m", self.far_wall_distance_m, positive=True)
+        require_finite("lip_height_m", self.lip_height_m)
+        require_finite("overhang_m", self.overhang_m, non_negative=True)
+        if self.far_wall_distance_m <= self.lip_distance_m:
+            raise InputError(
+                f"far_wall_distance_m ({self.far_wall_distance_m}) must exceed lip_distance_m "
+                f"({self.lip_distance_m})"
+            )
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> PitGeometry:
+        return cls(**{k: float(data[k]) for k in data})
+
+
+@dataclass(frozen=True)
+class BotParams:
+    """The bot as launched: mass includes the loaded motor."""
+
+    mass_kg: float = 1.0
+    radius_m: float = 0.04
+
+    def __post_init__(self) -> None:
+        require_finite("bot mass_kg", self.mass_kg, positive=True)
+        require_finite("bot radius_m", self.radius_m, positive=True)
+
+
+@dataclass(frozen=True)
+class LauncherParams:
+    """Launcher mechanics; see config/launcher.yaml for sources and calibration."""
+
+    spring_constant_npm: float = 4012.0
+    spring_mass_kg: float = 0.030
+    plate_mass_kg: float = 0.037
+    spring_efficiency: float = 0.92
+    max_compression_m: float = 0.10
+    max_spring_force_n: float = 400.0
+    stepper_microsteps_per_m: float = 80000.0
+    wheel_radius_m: float = 0.01325
+    wheel_max_speed_radps: float = 120.0 * 2.0 * math.pi / 60.0
+    min_launch_angle_rad: float = math.radians(10.0)
+    max_launch_angle_rad: float = math.radians(80.0)
+    max_cone_angle_rad: float = math.radians(75.0)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> LauncherParams:
+        return cls(**{k: float(data[k]) for k in data})
+
+
+@dataclass(frozen=True)
+class LaunchSolution:
+    """A complete launch plan. Field names are the CLI JSON keys (angles here in radians;
+    the JSON converts `*_deg` keys). Vectors are [x, z] in the launch plane."""
+
+    feasible: bool
+    reason: str
+    model: str
+    motor: str
+    gravity_mps2: float
+    bot_mass_kg: float
+    site_x_m: float
+    site_z_m: float
+    launch_angle_rad: float
+    launch_speed_mps: float
+    spring_compression_m: float
+    stepper_target_microsteps: int
+    coast_time_s: float
+    impact_velocity_mps: tuple[float, float]
+    impact_speed_mps: float
+    thrust_axis_rad: float  # mean-thrust direction from +x toward +z
+    cone_angle_rad: float
+    spin_rate_radps: float  # signed, right-handed about the mean-thrust axis a
+    cone_phase_rad: float  # alpha at ignition (see issue 3 for the convention)
+    wheel_speeds_radps: tuple[float, float]
+    ignition_time_s: float  # after launch (release)
+    burn_time_s: float
+    predicted_touchdown_speed_mps: float
+    lip_clearance_m: float
+    impulse_required_ns: float
+    impulse_available_ns: float
+    side_impulse_ratio: float = 0.0
+    extras: dict[str, float] = field(default_factory=dict)

@@ -1,0 +1,7 @@
+"""`bringup`: composed bringup. Placeholder until the end-to-end-mission issue delivers it."""
+
+from speer_launcher.common.node_main import not_built
+
+
+def main() -> int:
+    return not_built("the composed launcher graph in one process (end-to-end-mission issue)")
