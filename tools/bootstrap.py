@@ -125,15 +125,21 @@ def fix_ros_wheels() -> None:
     include, numpy_include = out.stdout.split()
     if not Path(include, "Python.h").exists():
         raise SetupError(f"Python headers missing ({include}/Python.h): apt-get install python3-dev")
+    fixed = rewrite_wheel_paths(VENV / "share", include, numpy_include)
+    say(f"ros wheel CMake paths: {fixed} file(s) rewritten" if fixed else "ros wheel CMake paths: already fixed")
+
+
+def rewrite_wheel_paths(share: Path, include: str, numpy_include: str) -> int:
+    """Replace the builder's paths in every *.cmake under share; returns files changed (0 when done)."""
     fixed = 0
-    for cmake in (VENV / "share").rglob("*.cmake"):
+    for cmake in share.rglob("*.cmake"):
         text = cmake.read_text(errors="surrogateescape")
         if WHEEL_BUILDER_INCLUDE not in text and WHEEL_BUILDER_NUMPY not in text:
             continue
         text = text.replace(WHEEL_BUILDER_NUMPY, numpy_include).replace(WHEEL_BUILDER_INCLUDE, include)
         cmake.write_text(text, errors="surrogateescape")
         fixed += 1
-    say(f"ros wheel CMake paths: {fixed} file(s) rewritten" if fixed else "ros wheel CMake paths: already fixed")
+    return fixed
 
 
 def build_env(use_system_ros: bool) -> dict[str, str]:

@@ -7,5 +7,5 @@ uint8 EVENT_RELEASE=4            # latch opened: launch
 uint8 EVENT_IGNITE=5             # igniter line fired
 uint8 EVENT_RESET=6              # new bot in the launcher
 std_msgs/Header header
-uint8 event
-float64[] value
+uint8 event                      # EVENT_* above
+float64[] value                  # per EVENT_* above (SI: rad, m, rad/s)

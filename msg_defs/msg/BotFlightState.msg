@@ -10,7 +10,7 @@ uint8 STATE_SCIENCE=7
 uint8 STATE_ABORT=8
 uint8 STATE_SAFED=9
 std_msgs/Header header
-uint8 state
+uint8 state                      # STATE_* above
 uint32 plan_id                   # plan in force (0 = none)
 InhibitState inhibits
 float64 time_since_launch_s      # s since the detected launch instant (NaN before launch)

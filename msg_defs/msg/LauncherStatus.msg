@@ -10,7 +10,7 @@ uint8 PHASE_LAUNCHED=7
 uint8 PHASE_ABORTING=8
 uint8 PHASE_SAFE=9
 std_msgs/Header header
-uint8 phase
+uint8 phase                      # PHASE_* above
 string detail                    # why the sequencer is in this phase (abort reason, wait cause)
 uint32 site_id                   # site the current plan targets (0 = none)
 float64 solution_age_s           # s, age of the plan in use (inf = none)

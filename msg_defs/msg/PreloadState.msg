@@ -5,7 +5,7 @@ uint8 STATE_HOLDING=2
 uint8 STATE_RELEASING=3
 uint8 STATE_FAULT=4
 std_msgs/Header header
-uint8 state
+uint8 state                      # STATE_* above
 float64 compression_m            # m, current spring compression from the stepper position
 float64 target_compression_m     # m, commanded compression
 float64 spring_force_n           # N, k * compression

@@ -1,0 +1,98 @@
+"""Shared fixtures: every test gets its own rclpy Context on this run's own ROS domain.
+
+Isolation: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID derived from the pytest
+process id (0-101 only: higher ids collide with Linux ephemeral ports), set before any rclpy init
+so subprocesses started by tests inherit them. Waits are bounded: `spin_until` fails the test
+with a message instead of hanging.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+if "SPEER_TEST_DOMAIN_ID" not in os.environ:
+    os.environ["SPEER_TEST_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+os.environ["ROS_DOMAIN_ID"] = os.environ["SPEER_TEST_DOMAIN_ID"]
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+
+@pytest.fixture
+def ros_context() -> Iterator[object]:
+    """A fresh, initialised rclpy Context, shut down after the test."""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def executor(ros_context: object) -> Iterator[object]:
+    """A SingleThreadedExecutor on the test's context; nodes added to it are destroyed after."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = SingleThreadedExecutor(context=ros_context)
+    try:
+        yield ex
+    finally:
+        for node in list(ex.get_nodes()):
+            ex.remove_node(node)
+            node.destroy_node()
+        ex.shutdown(timeout_sec=2.0)
+
+
+SpinUntil = Callable[..., None]
+
+
+@pytest.fixture
+def spin_until(executor: object) -> SpinUntil:
+    """spin_until(predicate, timeout_s=5.0, what="...") spins the executor until predicate() holds,
+    failing the test (never hanging) after timeout_s."""
+
+    def _spin_until(predicate: Callable[[], bool], timeout_s: float = 5.0, what: str = "condition") -> None:
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if time.monotonic() > deadline:
+                pytest.fail(f"timed out after {timeout_s:.1f} s waiting for {what}")
+            executor.spin_once(timeout_sec=0.05)  # type: ignore[attr-defined]
+
+    return _spin_until
+
+
+@pytest.fixture
+def make_node(ros_context: object, executor: object) -> Callable[..., object]:
+    """make_node(name, parameter_overrides=None) -> an rclpy Node added to the test executor."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    def _make(name: str, overrides: dict[str, object] | None = None) -> object:
+        params = [Parameter(k, value=v) for k, v in (overrides or {}).items()]
+        node = Node(name, context=ros_context, parameter_overrides=params)
+        executor.add_node(node)  # type: ignore[attr-defined]
+        return node
+
+    return _make
+
+
+def add_node(executor: object, node: object) -> object:
+    executor.add_node(node)  # type: ignore[attr-defined]
+    return node
+
+
+@pytest.fixture
+def repo() -> Path:
+    return REPO
