@@ -104,7 +104,10 @@ def create_venv(use_system_ros: bool) -> None:
 
 
 def install_requirements(use_system_ros: bool, env: dict[str, str]) -> None:
-    files = [REQ / "python.txt", REQ / "dev.txt"] + ([] if use_system_ros else [REQ / "ros-jazzy.txt"])
+    if use_system_ros:
+        files = [REQ / "python-ros-host.txt", REQ / "dev.txt"]
+    else:
+        files = [REQ / "python.txt", REQ / "dev.txt", REQ / "ros-jazzy.txt"]
     digest = digest_paths(files)
     if stamp_ok("requirements", digest):
         say("pinned dependencies: up to date")
