@@ -96,3 +96,15 @@ def add_node(executor: object, node: object) -> object:
 @pytest.fixture
 def repo() -> Path:
     return REPO
+
+
+@pytest.fixture
+def pty_link() -> Iterator[object]:
+    """A PtyLink (see pty_link.py): `.port` for pyserial, `.write`/`.read` for the emulator side."""
+    from pty_link import PtyLink
+
+    link = PtyLink()
+    try:
+        yield link
+    finally:
+        link.close()
