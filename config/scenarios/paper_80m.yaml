@@ -1,0 +1,27 @@
+# The paper's example: lip 5 m away, floor 80 m down (Haruyama's first depth estimate).
+# With the real D12 (16.84 N*s) this is out of reach (DESIGN.md "Feasibility").
+name: paper_80m
+description: The SPEER paper's example pit, lip at 5 m, floor 80 m down, 65 m across.
+gravity_mps2: 1.62
+motor: D12
+geometry:
+  lip_distance_m: 5.0
+  floor_depth_m: 80.0
+  far_wall_distance_m: 70.0
+  lip_height_m: 0.0
+  overhang_m: 0.0
+target: {x_m: 23.0, y_m: 0.0}
+terrain:
+  width_m: 65.0
+  resolution_m: 0.1
+  roughness_m: 0.2
+  seed: 80
+  boulders: {count: 120, radius_min_m: 0.2, radius_max_m: 1.5, clear_radius_m: 4.0}
+sun: {azimuth_deg: 20.0, elevation_deg: 40.0}
+noise:
+  spring_efficiency_rel: 0.03
+  range_m: 0.1
+  elevation_deg: 0.2
+  release_timing_s: 0.005
+  wheel_slip_rel: 0.02
+launcher_pose: {exit_height_m: 0.5}

@@ -1,0 +1,36 @@
+# A shallow pit a D12 can reach: lip at 5 m, floor 40 m below the tube exit (DESIGN.md sensitivity case).
+name: test_pit_40m
+description: Shallow test pit, lip 5 m from the launcher, floor 40 m down, 40 m across.
+gravity_mps2: 1.62
+motor: D12
+geometry:
+  lip_distance_m: 5.0
+  floor_depth_m: 40.0
+  far_wall_distance_m: 45.0
+  lip_height_m: 0.0
+  overhang_m: 0.0
+target:            # nominal landing site on the floor (launch frame)
+  x_m: 17.0
+  y_m: 0.0
+terrain:
+  width_m: 40.0
+  resolution_m: 0.1
+  roughness_m: 0.15
+  roughness_wavelength_m: 6.0
+  floor_tilt_m: 0.0
+  ridge_width_m: 2.0
+  seed: 40
+  boulders: {count: 80, radius_min_m: 0.2, radius_max_m: 1.2, clear_radius_m: 4.0}
+sun: {azimuth_deg: 30.0, elevation_deg: 35.0}
+noise:             # 1 sigma; may be raised above the hardware floors, never lowered
+  spring_efficiency_rel: 0.03
+  range_m: 0.1
+  elevation_deg: 0.2
+  release_timing_s: 0.005
+  wheel_slip_rel: 0.02
+  accel_noise_density_ug_rthz: 70.0
+  accel_bias_mg: 20.0
+  gyro_noise_density_mdps_rthz: 3.8
+  gyro_bias_dps: 1.0
+  launch_angle_deg: 0.1
+launcher_pose: {exit_height_m: 0.5, azimuth_deg: 0.0, camera_offset_m: [0.0, 0.0, 0.3], camera_pitch_deg: -35.0}

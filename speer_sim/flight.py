@@ -1,0 +1,202 @@
+"""Release-to-touchdown flight of N bots at once: gravity + the motor's thrust along the actual body
++z axis of each spinning sphere, with mass flow; terrain contact ends each run.
+
+The time grid is built per run so that RK4 never steps across a kink of the thrust curve: the coast
+before ignition is split into equal steps ending exactly at that run's ignition, the burn follows the
+curve's knots (subdivided to `burn_step_s`), and the coast after burn-out uses `coast_step_s`.
+Contact is found by bisection on the cubic Hermite interpolant of each step, then the state at contact
+is recomputed with one exact-length RK4 step from the step's start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from speer_sim.rigid_body import BodyState, quat_exp, rk4_step
+from speer_sim.terrain import Terrain
+from speer_sim.thrust import ThrustCurve
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    coast_step_s: float = 0.05
+    burn_step_s: float = 0.01
+    max_time_s: float = 60.0
+    bot_radius_m: float = 0.04
+    record: bool = False  # keep every step's state (for sensor models and the node)
+
+
+@dataclass
+class Trajectory:
+    t: list[FloatArray] = field(default_factory=list)  # per step: (N,) time
+    p: list[FloatArray] = field(default_factory=list)
+    v: list[FloatArray] = field(default_factory=list)
+    q: list[FloatArray] = field(default_factory=list)
+    m: list[FloatArray] = field(default_factory=list)
+
+    def run(self, i: int) -> dict[str, FloatArray]:
+        """Samples of run i (time-ordered, up to and including touchdown)."""
+        t = np.array([tt[i] for tt in self.t])
+        keep = np.concatenate([[True], np.diff(t) > 0])
+        return {
+            "t": t[keep],
+            "p": np.array([x[i] for x in self.p])[keep],
+            "v": np.array([x[i] for x in self.v])[keep],
+            "q": np.array([x[i] for x in self.q])[keep],
+            "m": np.array([x[i] for x in self.m])[keep],
+        }
+
+
+@dataclass
+class FlightResult:
+    touched: NDArray[np.bool_]  # (N,) reached terrain before max_time_s
+    t_s: FloatArray  # (N,) touchdown time after release
+    p: FloatArray  # (N, 3) centre position at touchdown
+    v: FloatArray  # (N, 3) velocity at touchdown
+    q: FloatArray  # (N, 4) attitude at touchdown
+    m: FloatArray  # (N,) mass at touchdown
+    ignition_s: FloatArray  # (N,) ignition time actually used
+    trajectory: Trajectory | None = None
+
+    @property
+    def speed_mps(self) -> FloatArray:
+        return np.linalg.norm(self.v, axis=-1)
+
+
+def burn_grid(curve: ThrustCurve, step_s: float) -> FloatArray:
+    """Times since ignition covering the burn, including every curve knot."""
+    pts = [0.0]
+    for a, b in zip(curve.times_s[:-1], curve.times_s[1:], strict=True):
+        k = max(int(np.ceil((b - a) / step_s - 1e-9)), 1)
+        pts.extend(list(a + (b - a) * np.arange(1, k + 1) / k))
+    return np.array(pts)
+
+
+def fly(
+    initial: BodyState,
+    ignition_s: FloatArray,
+    curve: ThrustCurve | None,
+    gravity_mps2: float,
+    terrain: Terrain,
+    config: FlightConfig | None = None,
+) -> FlightResult:
+    """Integrate N runs from release (t = 0) to terrain contact."""
+    cfg = config or FlightConfig()
+    s = initial.copy()
+    n = s.n
+    t_ign = np.maximum(np.broadcast_to(np.asarray(ignition_s, dtype=float), (n,)).copy(), 0.0)
+    m0 = s.m.copy()
+    g = np.array([0.0, 0.0, -gravity_mps2])
+    t = np.zeros(n)
+    active = np.ones(n, dtype=bool)
+    out_p = s.p.copy()
+    out_v = s.v.copy()
+    out_q = s.q.copy()
+    out_m = s.m.copy()
+    out_t = np.full(n, np.nan)
+    traj = Trajectory() if cfg.record else None
+    r = cfg.bot_radius_m
+
+    def thrust_fn_for(idx: IntArray):  # type: ignore[no-untyped-def]
+        ti = t_ign[idx]
+        mi = m0[idx]
+
+        def fn(tt: FloatArray) -> tuple[FloatArray, FloatArray]:
+            if curve is None:
+                return np.zeros_like(tt), mi
+            tau = tt - ti
+            return curve.thrust(tau), curve.mass(tau, mi)
+
+        return fn
+
+    def record() -> None:
+        if traj is not None:
+            traj.t.append(np.where(active, t, out_t))
+            traj.p.append(np.where(active[:, None], s.p, out_p))
+            traj.v.append(np.where(active[:, None], s.v, out_v))
+            traj.q.append(np.where(active[:, None], s.q, out_q))
+            traj.m.append(np.where(active, s.m, out_m))
+
+    dq_cache: dict[tuple[str, float], tuple[FloatArray, FloatArray]] = {}
+
+    def increments(key: tuple[str, float], h_all: FloatArray) -> tuple[FloatArray, FloatArray]:
+        if key not in dq_cache:
+            dq_cache.clear() if len(dq_cache) > 64 else None
+            hh = h_all[:, None]
+            dq_cache[key] = (quat_exp(s.w_b * (0.5 * hh)), quat_exp(s.w_b * hh))
+        return dq_cache[key]
+
+    def contact(idx: IntArray, sub: BodyState, new: BodyState, h: FloatArray, ti: FloatArray, burning: bool) -> None:
+        hit = terrain.solid(new.p, r) & active
+        if not hit.any():
+            return
+        k = np.nonzero(hit)[0]
+        p0, v0, p1, v1 = sub.p[k], sub.v[k], new.p[k], new.v[k]
+        hk = h[k][:, None]
+        lo = np.zeros(k.size)
+        hi = np.ones(k.size)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            u = mid[:, None]
+            h00 = 2 * u**3 - 3 * u**2 + 1
+            h10 = u**3 - 2 * u**2 + u
+            h01 = -2 * u**3 + 3 * u**2
+            h11 = u**3 - u**2
+            pm = h00 * p0 + h10 * hk * v0 + h01 * p1 + h11 * hk * v1
+            sm = terrain.solid(pm, r)
+            hi = np.where(sm, mid, hi)
+            lo = np.where(sm, lo, mid)
+        hc = hi * h[k]
+        kidx = idx[k]
+        sub_k = sub.select(k)
+        exact = rk4_step(sub_k, ti[k], hc, g, thrust_fn_for(kidx) if burning else None)
+        out_p[kidx] = exact.p
+        out_v[kidx] = exact.v
+        out_q[kidx] = exact.q
+        out_m[kidx] = exact.m
+        out_t[kidx] = ti[k] + hc
+        active[kidx] = False
+
+    all_idx = np.arange(n)
+
+    def advance(h_all: FloatArray, key: tuple[str, float], burning: bool) -> None:
+        """Step every run (inactive ones too, harmlessly: their results are already stored)."""
+        dqh, dqf = increments(key, h_all)
+        new = rk4_step(s, t, h_all, g, thrust_fn_for(all_idx) if burning else None, dqh, dqf)
+        contact(all_idx, s, new, h_all, t, burning)
+        s.p, s.v, s.q, s.m = new.p, new.v, new.q, new.m
+        t[:] = t + h_all
+
+    record()
+    # phase A: coast to each run's ignition, equal steps ending exactly there
+    if curve is not None:
+        k_a = int(np.ceil(float(t_ign.max()) / cfg.coast_step_s)) if t_ign.max() > 0 else 0
+        for _ in range(k_a):
+            advance(t_ign / k_a, ("coast_a", 0.0), False)
+            record()
+            if not active.any():
+                break
+        grid = burn_grid(curve, cfg.burn_step_s)
+        for a, b in zip(grid[:-1], grid[1:], strict=True):
+            if not active.any():
+                break
+            advance(np.full(n, b - a), ("burn", round(float(b - a), 12)), True)
+            record()
+    # phase C: coast to contact
+    while active.any():
+        if float(t[active].min()) > cfg.max_time_s:
+            break
+        advance(np.full(n, cfg.coast_step_s), ("coast", cfg.coast_step_s), False)
+        record()
+    touched = ~np.isnan(out_t)
+    if (~touched).any():
+        rest = ~touched
+        out_p[rest], out_v[rest], out_q[rest], out_m[rest] = s.p[rest], s.v[rest], s.q[rest], s.m[rest]
+        out_t[rest] = t[rest]
+    return FlightResult(touched, out_t, out_p, out_v, out_q, out_m, t_ign, traj)

@@ -1,0 +1,306 @@
+"""Plan-and-fly Monte Carlo: the launcher measures the site with noisy range and elevation, plans
+with the solver (finite model), and the bot flies that plan in the true world of the simulator.
+
+Every noise source is drawn per run at the scenario's 1-sigma values (never below the hardware
+floors, see noise.py). Solving is per run (a new measurement gives a new plan) and runs in worker
+processes; the spring strokes and the 6-DOF flights are vectorised across all runs.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from speer_launcher.flight_dynamics.plan import InputError, LauncherParams, LaunchSite, LaunchSolution
+from speer_sim import baseline, scenario
+from speer_sim.flight import FlightConfig, FlightResult, fly
+from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
+from speer_sim.spin_transfer import body_rates, loading_attitude
+from speer_sim.spring_launch import SpringParams, launch
+
+FloatArray = NDArray[np.float64]
+LANDED_MPS = 2.0
+SOFT_MPS = 1.0
+
+
+@dataclass
+class Draws:
+    """Per-run noise draws (all arrays of length N)."""
+
+    range_err_m: FloatArray
+    elevation_err_rad: FloatArray
+    efficiency_factor: FloatArray
+    release_err_s: FloatArray
+    slip0: FloatArray
+    slip1: FloatArray
+    launch_angle_err_rad: FloatArray
+    roll_err_rad: FloatArray
+
+    @classmethod
+    def draw(cls, sc: scenario.Scenario, n: int, rng: np.random.Generator) -> Draws:
+        nz = sc.noise
+        return cls(
+            range_err_m=rng.normal(0.0, nz.range_m, n),
+            elevation_err_rad=rng.normal(0.0, math.radians(nz.elevation_deg), n),
+            efficiency_factor=1.0 + rng.normal(0.0, nz.spring_efficiency_rel, n),
+            release_err_s=rng.normal(0.0, nz.release_timing_s, n),
+            slip0=rng.normal(0.0, nz.wheel_slip_rel, n),
+            slip1=rng.normal(0.0, nz.wheel_slip_rel, n),
+            launch_angle_err_rad=rng.normal(0.0, math.radians(nz.launch_angle_deg), n),
+            roll_err_rad=rng.normal(0.0, math.radians(nz.cone_phase_deg), n),
+        )
+
+
+@dataclass
+class FlownBatch:
+    plans: list[LaunchSolution | None]
+    feasible: NDArray[np.bool_]
+    result: FlightResult
+    touchdown_speed_mps: FloatArray
+    landing_error_m: FloatArray
+    spin_axis_error_rad: FloatArray
+    launch_speed_mps: FloatArray
+
+
+@dataclass
+class MonteCarloResult:
+    scenario: str
+    runs: int
+    seed: int
+    finite: FlownBatch
+    baseline: FlownBatch | None
+    wall_time_s: float
+    solve_time_s: float
+    fly_time_s: float
+    notes: list[str] = field(default_factory=list)
+
+
+def launcher_params() -> LauncherParams:
+    path = scenario.REPO / "config" / "launcher.yaml"
+    if path.exists():
+        import yaml
+
+        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        if isinstance(data, dict):
+            # accept a flat mapping or a ROS-style {node: {ros__parameters: {...}}}
+            for v in data.values():
+                if isinstance(v, dict) and "ros__parameters" in v:
+                    data = v["ros__parameters"]
+                    break
+            known = set(LauncherParams.__dataclass_fields__)
+            vals = {k: v for k, v in data.items() if k in known}
+            if vals:
+                return LauncherParams.from_mapping(vals)
+    return LauncherParams()
+
+
+def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
+    """Noisy (range, elevation) of the nominal site for each run, from the rangefinder's origin.
+
+    The truth is the straight line to the site (see the report: from a sensor at the lip's height a
+    floor site is hidden behind the lip, so a real line of sight needs a mast; raycast.py shows it).
+    """
+    x, y, z = sc.target_point()
+    o = np.array(sc.launcher_pose.rangefinder_offset_m)
+    dx, dy, dz = x - o[0], y - o[1], z - o[2]
+    r_true = math.sqrt(dx * dx + dy * dy + dz * dz)
+    el_true = math.atan2(dz, math.hypot(dx, dy))
+    return r_true + d.range_err_m, el_true + d.elevation_err_rad
+
+
+# --- planning (worker processes) -----------------------------------------------------------------
+
+_W: dict[str, Any] = {}
+
+
+def _init_worker(scenario_source: str, model: str) -> None:
+    from speer_launcher.flight_dynamics.motor import load_motor
+    from speer_launcher.flight_dynamics.solver import SolverConfig
+
+    sc = scenario.load(scenario_source)
+    _W["sc"] = sc
+    _W["motor"] = load_motor(sc.motor_name)
+    _W["config"] = SolverConfig(model=model)
+    _W["launcher"] = launcher_params()
+
+
+def _solve_chunk(args: tuple[FloatArray, FloatArray, float | None]) -> list[LaunchSolution | None]:
+    from speer_launcher.flight_dynamics.plan import BotParams
+    from speer_launcher.flight_dynamics.solver import solve
+
+    ranges, elevs, angle = args
+    sc = _W["sc"]
+    o = sc.launcher_pose.rangefinder_offset_m
+    out: list[LaunchSolution | None] = []
+    for r, el in zip(ranges, elevs, strict=True):
+        try:
+            site0 = LaunchSite.from_range_elevation(float(r), float(el))
+            site = LaunchSite(site0.x_m + o[0], site0.z_m + o[2])
+            sol = solve(site, sc.geometry, _W["motor"], gravity_mps2=sc.gravity_mps2, angle_rad=angle,
+                        bot=BotParams(), launcher=_W["launcher"], config=_W["config"])
+        except InputError:
+            sol = None
+        out.append(sol)
+    return out
+
+
+def plan_all(sc: scenario.Scenario, ranges: FloatArray, elevs: FloatArray, model: str, angle: float | None, workers: int) -> list[LaunchSolution | None]:
+    n = ranges.size
+    if workers <= 1 or n < 64:
+        _init_worker(sc.source, model)
+        return _solve_chunk((ranges, elevs, angle))
+    chunks = np.array_split(np.arange(n), workers * 4)
+    ctx = mp.get_context("fork")
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(sc.source, model)) as pool:
+        parts = pool.map(_solve_chunk, [(ranges[c], elevs[c], angle) for c in chunks])
+    return [p for part in parts for p in part]
+
+
+def nominal_angle(sc: scenario.Scenario, model: str = "finite") -> float | None:
+    """The launcher's angle choice for the nominal site (auto), kept for the noisy re-plans."""
+    x, _y, z = sc.target_point()
+    _init_worker(sc.source, model)
+    sols = _solve_chunk((np.array([math.hypot(x, z)]), np.array([math.atan2(z, x)]), None))
+    s = sols[0]
+    return s.launch_angle_rad if s is not None and s.feasible else None
+
+
+# --- flying -----------------------------------------------------------------------------------
+
+def fly_plans(sc: scenario.Scenario, plans: list[LaunchSolution | None], d: Draws, lp: LauncherParams,
+              cfg: FlightConfig | None = None) -> FlownBatch:
+    """Fly every feasible plan in the true world; infeasible runs fly nothing and count as failed."""
+    n = len(plans)
+    feasible = np.array([p is not None and p.feasible for p in plans])
+    idx = np.nonzero(feasible)[0]
+    m = idx.size
+    speed = np.full(n, np.nan)
+    err = np.full(n, np.nan)
+    axis_err = np.full(n, np.nan)
+    v0s = np.full(n, np.nan)
+    empty = np.zeros((n, 3))
+    result = FlightResult(np.zeros(n, bool), np.full(n, np.nan), empty.copy(), empty.copy(),
+                          np.tile([1.0, 0, 0, 0], (n, 1)), np.full(n, np.nan), np.full(n, np.nan))
+    if m == 0:
+        return FlownBatch(plans, feasible, result, speed, err, axis_err, v0s)
+    ps = [plans[i] for i in idx]
+    assert all(p is not None for p in ps)
+    theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]  # type: ignore[union-attr]
+    steps = np.array([p.stepper_target_microsteps for p in ps], dtype=float)  # type: ignore[union-attr]
+    compression = steps / lp.stepper_microsteps_per_m
+    eta = lp.spring_efficiency * d.efficiency_factor[idx]
+    sp = SpringParams(spring_constant_npm=lp.spring_constant_npm, spring_mass_kg=lp.spring_mass_kg,
+                      plate_mass_kg=lp.plate_mass_kg)
+    mass = np.array([p.bot_mass_kg for p in ps])  # type: ignore[union-attr]
+    stroke = launch(sp, compression, eta, theta, mass, sc.gravity_mps2)
+    v0 = stroke.speed_mps
+    az = sc.launcher_pose.azimuth_rad
+    dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
+    q0 = np.array([loading_attitude(p.thrust_axis_rad, p.cone_angle_rad, p.cone_phase_rad,  # type: ignore[union-attr]
+                                    p.spin_rate_radps, p.ignition_time_s, p.wheel_speeds_radps)  # type: ignore[union-attr]
+                   for p in ps])
+    w = np.array([p.wheel_speeds_radps for p in ps])  # type: ignore[union-attr]
+    w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], lp.wheel_radius_m and 0.04, lp.wheel_radius_m)
+    # loading roll error about the thrust axis, then the spin during the release-timing error
+    q0 = quat_mul(q0, quat_exp(np.array([0.0, 0.0, 1.0]) * d.roll_err_rad[idx][:, None]))
+    dt_rel = d.release_err_s[idx]
+    q0 = quat_mul(q0, quat_exp(w_b * dt_rel[:, None]))
+    state = BodyState(p=np.zeros((m, 3)), v=dirn * v0[:, None], q=q0, w_b=w_b, m=mass.copy())
+    t_ign = np.array([p.ignition_time_s for p in ps]) - dt_rel  # type: ignore[union-attr]
+    res = fly(state, t_ign, sc.motor, sc.gravity_mps2, sc.terrain(), cfg)
+    tx, ty, _tz = sc.target_point()
+    speed[idx] = res.speed_mps
+    speed[idx[~res.touched]] = np.nan
+    err[idx] = np.hypot(res.p[:, 0] - tx, res.p[:, 1] - ty)
+    a = np.stack([np.cos([p.thrust_axis_rad for p in ps]), np.zeros(m), np.sin([p.thrust_axis_rad for p in ps])], axis=-1)  # type: ignore[union-attr]
+    w_i = quat_rotate(q0, w_b)
+    cosang = np.sum(w_i * a, axis=-1) / np.maximum(np.linalg.norm(w_i, axis=-1), 1e-12)
+    axis_err[idx] = np.arccos(np.clip(np.abs(cosang), -1.0, 1.0))
+    v0s[idx] = v0
+    full = FlightResult(np.zeros(n, bool), np.full(n, np.nan), empty.copy(), empty.copy(),
+                        np.tile([1.0, 0, 0, 0], (n, 1)), np.full(n, np.nan), np.full(n, np.nan))
+    full.touched[idx] = res.touched
+    full.t_s[idx] = res.t_s
+    full.p[idx] = res.p
+    full.v[idx] = res.v
+    full.q[idx] = res.q
+    full.m[idx] = res.m
+    full.ignition_s[idx] = res.ignition_s
+    return FlownBatch(plans, feasible, full, speed, err, axis_err, v0s)
+
+
+def run(scenario_name: str, runs: int, seed: int, workers: int = 2, with_baseline: bool = True,
+        angle_mode: str = "nominal", cfg: FlightConfig | None = None) -> MonteCarloResult:
+    t0 = time.perf_counter()
+    sc = scenario.load(scenario_name)
+    rng = np.random.default_rng(seed)
+    d = Draws.draw(sc, runs, rng)
+    ranges, elevs = measure(sc, d)
+    lp = launcher_params()
+    notes: list[str] = []
+    angle = nominal_angle(sc) if angle_mode == "nominal" else None
+    if angle_mode == "nominal":
+        notes.append("launch angle: auto choice for the nominal site, kept for every noisy re-plan"
+                     if angle is not None else "nominal site infeasible: each run plans its own angle")
+    ts = time.perf_counter()
+    plans = plan_all(sc, ranges, elevs, "finite", angle, workers)
+    base_plans: list[LaunchSolution | None] = []
+    if with_baseline:
+        b_angle = angle if angle is not None else None
+        raw = plan_all(sc, ranges, elevs, "impulsive", b_angle, workers)
+        base_plans = [baseline.realise(p) if p is not None else None for p in raw]
+    t_solve = time.perf_counter() - ts
+    tf = time.perf_counter()
+    fin = fly_plans(sc, plans, d, lp, cfg)
+    base = fly_plans(sc, base_plans, d, lp, cfg) if with_baseline else None
+    t_fly = time.perf_counter() - tf
+    return MonteCarloResult(sc.name, runs, seed, fin, base, time.perf_counter() - t0, t_solve, t_fly, notes)
+
+
+def _stats(b: FlownBatch) -> dict[str, Any]:
+    n = b.touchdown_speed_mps.size
+    sp = np.where(np.isnan(b.touchdown_speed_mps), np.inf, b.touchdown_speed_mps)
+    finite_sp = b.touchdown_speed_mps[~np.isnan(b.touchdown_speed_mps)]
+    err = b.landing_error_m[~np.isnan(b.landing_error_m)]
+
+    def q(a: FloatArray, p: float) -> float | None:
+        return float(np.percentile(a, p)) if a.size else None
+
+    reasons: dict[str, int] = {}
+    for p in b.plans:
+        if p is None:
+            reasons["input error"] = reasons.get("input error", 0) + 1
+        elif not p.feasible:
+            key = p.reason.split(":")[0][:60]
+            reasons[key] = reasons.get(key, 0) + 1
+    return {
+        "runs": n,
+        "feasible_fraction": float(np.mean(b.feasible)) if n else 0.0,
+        "landed_fraction": float(np.mean(sp <= LANDED_MPS)) if n else 0.0,
+        "soft_fraction": float(np.mean(sp < SOFT_MPS)) if n else 0.0,
+        "touchdown_speed_mps": {"p50": q(finite_sp, 50), "p95": q(finite_sp, 95),
+                                "max": float(finite_sp.max()) if finite_sp.size else None},
+        "landing_error_m": {"p50": q(err, 50), "p95": q(err, 95)},
+        "infeasible_reasons": reasons,
+    }
+
+
+def summary(r: MonteCarloResult) -> dict[str, Any]:
+    out: dict[str, Any] = {"scenario": r.scenario, "seed": r.seed}
+    out.update(_stats(r.finite))
+    out["runs_per_s"] = r.runs / r.wall_time_s if r.wall_time_s > 0 else None
+    out["wall_time_s"] = r.wall_time_s
+    out["solve_time_s"] = r.solve_time_s
+    out["fly_time_s"] = r.fly_time_s
+    if r.baseline is not None:
+        b = _stats(r.baseline)
+        b["rule"] = baseline.RULE
+        out["baseline"] = b
+    out["notes"] = r.notes
+    return out

@@ -1,0 +1,73 @@
+"""Noise model of the simulated world: 1-sigma values per source, with hardware floors.
+
+The floors are what real hardware gives at best (issue 4; IMU values from the LSM6DSOX datasheet:
+accelerometer noise density 70 ug/sqrt(Hz), zero-g offset 20 mg typical; gyroscope noise density
+3.8 mdps/sqrt(Hz), zero-rate level 1 dps typical). A scenario may raise any value, never lower it:
+a lower value is rejected at load with the field and the floor.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
+
+FLOORS: dict[str, float] = {
+    "spring_efficiency_rel": 0.03,
+    "range_m": 0.1,
+    "elevation_deg": 0.2,
+    "release_timing_s": 0.005,
+    "wheel_slip_rel": 0.02,
+    "accel_noise_density_ug_rthz": 70.0,
+    "accel_bias_mg": 20.0,
+    "gyro_noise_density_mdps_rthz": 3.8,
+    "gyro_bias_dps": 1.0,
+    "launch_angle_deg": 0.0,
+    "cone_phase_deg": 0.0,
+}
+
+
+class NoiseError(ValueError):
+    """A noise value is missing its meaning, not a number, or below the hardware floor."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"noise.{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    spring_efficiency_rel: float = FLOORS["spring_efficiency_rel"]
+    range_m: float = FLOORS["range_m"]
+    elevation_deg: float = FLOORS["elevation_deg"]
+    release_timing_s: float = FLOORS["release_timing_s"]
+    wheel_slip_rel: float = FLOORS["wheel_slip_rel"]
+    accel_noise_density_ug_rthz: float = FLOORS["accel_noise_density_ug_rthz"]
+    accel_bias_mg: float = FLOORS["accel_bias_mg"]
+    gyro_noise_density_mdps_rthz: float = FLOORS["gyro_noise_density_mdps_rthz"]
+    gyro_bias_dps: float = FLOORS["gyro_bias_dps"]
+    launch_angle_deg: float = 0.1  # elevation servo repeatability (floor 0: UNCONFIRMED spec)
+    cone_phase_deg: float = 0.0  # loading roll error
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(float(v)):
+                raise NoiseError(f.name, f"must be a finite number, got {v!r}")
+            floor = FLOORS[f.name]
+            if float(v) < floor:
+                raise NoiseError(f.name, f"{v} is below the hardware floor {floor} (a scenario may raise noise, never lower it)")
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None) -> NoiseModel:
+        data = dict(data or {})
+        known = {f.name for f in fields(cls)}
+        for k in data:
+            if k not in known:
+                raise NoiseError(str(k), f"unknown noise field (known: {', '.join(sorted(known))})")
+        for k, v in data.items():
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise NoiseError(k, f"must be a number, got {v!r}")
+        return cls(**{k: float(v) for k, v in data.items()})

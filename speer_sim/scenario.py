@@ -1,0 +1,281 @@
+"""Scenario YAML loader with strict validation (file, field and reason in every error).
+
+Top-level keys shared with the solver node: name, description, gravity_mps2, motor, geometry
+(exactly PitGeometry's fields). The simulator's own: target, terrain, sun, noise, launcher_pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
+from speer_sim.noise import NoiseError, NoiseModel
+from speer_sim.terrain import Terrain, TerrainSpec
+from speer_sim.thrust import MotorFileError, ThrustCurve, find_motor, load_eng
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO_DIR = REPO / "config" / "scenarios"
+MOTOR_DIR = REPO / "config" / "motors"
+GEOMETRY_FIELDS = ("lip_distance_m", "floor_depth_m", "far_wall_distance_m", "lip_height_m", "overhang_m")
+
+
+class ScenarioError(ValueError):
+    def __init__(self, source: str, field: str, reason: str) -> None:
+        super().__init__(f"{source}: {field}: {reason}")
+        self.source = source
+        self.field = field
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class LauncherPose:
+    exit_height_m: float = 0.5  # tube exit above the plateau under the launcher
+    azimuth_rad: float = 0.0
+    camera_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.3)  # camera above the tube exit
+    camera_pitch_rad: float = math.radians(-35.0)  # below horizon < 0
+    rangefinder_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    source: str
+    gravity_mps2: float
+    motor_name: str
+    motor: ThrustCurve
+    geometry: PitGeometry
+    target_xy: tuple[float, float]
+    terrain_spec: TerrainSpec
+    sun_azimuth_rad: float
+    sun_elevation_rad: float
+    noise: NoiseModel
+    launcher_pose: LauncherPose
+
+    def terrain(self) -> Terrain:
+        return _terrain_cache(self.terrain_spec)
+
+    def target_point(self) -> tuple[float, float, float]:
+        t = self.terrain()
+        x, y = self.target_xy
+        z = float(t.floor_height(np.array([x]), np.array([y]))[0])
+        return (x, y, z)
+
+    def sun_direction(self) -> np.ndarray:
+        ce = math.cos(self.sun_elevation_rad)
+        return np.array([ce * math.cos(self.sun_azimuth_rad), ce * math.sin(self.sun_azimuth_rad), math.sin(self.sun_elevation_rad)])
+
+
+_CACHE: dict[TerrainSpec, Terrain] = {}
+
+
+def _terrain_cache(spec: TerrainSpec) -> Terrain:
+    if spec not in _CACHE:
+        if len(_CACHE) > 4:
+            _CACHE.clear()
+        _CACHE[spec] = Terrain(spec)
+    return _CACHE[spec]
+
+
+def _num(src: str, field: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(src, field, f"must be a number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ScenarioError(src, field, f"must be finite, got {v}")
+    if positive and v <= 0:
+        raise ScenarioError(src, field, f"must be > 0, got {v}")
+    if non_negative and v < 0:
+        raise ScenarioError(src, field, f"must be >= 0, got {v}")
+    return v
+
+
+def _section(src: str, data: dict[str, Any], key: str, required: bool = True) -> dict[str, Any]:
+    if key not in data:
+        if required:
+            raise ScenarioError(src, key, "missing required section")
+        return {}
+    sec = data[key]
+    if not isinstance(sec, dict):
+        raise ScenarioError(src, key, f"must be a mapping, got {type(sec).__name__}")
+    return sec
+
+
+def _req(src: str, sec: dict[str, Any], prefix: str, key: str) -> Any:
+    if key not in sec:
+        raise ScenarioError(src, f"{prefix}.{key}", "missing required field")
+    return sec[key]
+
+
+def _check_keys(src: str, sec: dict[str, Any], prefix: str, allowed: set[str]) -> None:
+    for k in sec:
+        if k not in allowed:
+            raise ScenarioError(src, f"{prefix}.{k}" if prefix else str(k), f"unknown field (allowed: {', '.join(sorted(allowed))})")
+
+
+def resolve_path(name_or_path: str) -> Path:
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.exists():
+        return p
+    return SCENARIO_DIR / f"{name_or_path}.yaml"
+
+
+def load(name_or_path: str, motor_dir: Path = MOTOR_DIR) -> Scenario:
+    path = resolve_path(name_or_path)
+    src = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(src, "(file)", f"cannot read scenario: {exc.strerror}") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(src, "(file)", f"not valid YAML: {exc}") from exc
+    return from_mapping(data, src, motor_dir)
+
+
+def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR) -> Scenario:
+    if not isinstance(data, dict):
+        raise ScenarioError(src, "(file)", "top level must be a mapping")
+    _check_keys(src, data, "", {"name", "description", "gravity_mps2", "motor", "geometry", "target", "terrain", "sun", "noise", "launcher_pose"})
+    for key in ("name", "gravity_mps2", "motor", "geometry", "target", "terrain", "sun"):
+        if key not in data:
+            raise ScenarioError(src, key, "missing required field")
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise ScenarioError(src, "name", "must be a non-empty string")
+    g = _num(src, "gravity_mps2", data["gravity_mps2"], positive=True)
+    motor_name = data["motor"]
+    if not isinstance(motor_name, str):
+        raise ScenarioError(src, "motor", f"must be a motor name or .eng path, got {motor_name!r}")
+    try:
+        p = Path(motor_name)
+        if p.suffix == ".eng" and not p.is_absolute():
+            p = Path(src).parent / p
+            curve = load_eng(p)
+        else:
+            curve = find_motor(motor_name, motor_dir)
+    except MotorFileError as exc:
+        raise ScenarioError(src, "motor", str(exc)) from exc
+    geo = _section(src, data, "geometry")
+    _check_keys(src, geo, "geometry", set(GEOMETRY_FIELDS))
+    gv: dict[str, float] = {}
+    for k in GEOMETRY_FIELDS:
+        if k not in geo:
+            if k in ("lip_height_m", "overhang_m"):
+                gv[k] = 0.0
+                continue
+            raise ScenarioError(src, f"geometry.{k}", "missing required field")
+        gv[k] = _num(src, f"geometry.{k}", geo[k])
+    for k in ("lip_distance_m", "floor_depth_m", "far_wall_distance_m"):
+        if gv[k] <= 0:
+            raise ScenarioError(src, f"geometry.{k}", f"must be > 0, got {gv[k]}")
+    if gv["overhang_m"] < 0:
+        raise ScenarioError(src, "geometry.overhang_m", f"must be >= 0, got {gv['overhang_m']}")
+    try:
+        geometry = PitGeometry(**gv)
+    except InputError as exc:
+        raise ScenarioError(src, "geometry", str(exc)) from exc
+    tgt = _section(src, data, "target")
+    _check_keys(src, tgt, "target", {"x_m", "y_m"})
+    tx = _num(src, "target.x_m", _req(src, tgt, "target", "x_m"), positive=True)
+    ty = _num(src, "target.y_m", tgt.get("y_m", 0.0))
+    ter = _section(src, data, "terrain")
+    _check_keys(src, ter, "terrain", {"width_m", "resolution_m", "roughness_m", "roughness_wavelength_m", "floor_tilt_m", "roof_thickness_m", "ridge_width_m", "seed", "boulders"})
+    bould = _section(src, ter, "boulders", required=False)
+    _check_keys(src, bould, "terrain.boulders", {"count", "radius_min_m", "radius_max_m", "clear_radius_m"})
+    pose_d = _section(src, data, "launcher_pose", required=False)
+    _check_keys(src, pose_d, "launcher_pose", {"exit_height_m", "azimuth_deg", "camera_offset_m", "camera_pitch_deg", "rangefinder_offset_m"})
+    exit_h = _num(src, "launcher_pose.exit_height_m", pose_d.get("exit_height_m", 0.5), non_negative=True)
+
+    def vec3(key: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
+        v = pose_d.get(key, list(default))
+        if not isinstance(v, list) or len(v) != 3:
+            raise ScenarioError(src, f"launcher_pose.{key}", f"must be a list of 3 numbers, got {v!r}")
+        a, b, c = (_num(src, f"launcher_pose.{key}", x) for x in v)
+        return (a, b, c)
+
+    pose = LauncherPose(
+        exit_height_m=exit_h,
+        azimuth_rad=math.radians(_num(src, "launcher_pose.azimuth_deg", pose_d.get("azimuth_deg", 0.0))),
+        camera_offset_m=vec3("camera_offset_m", (0.0, 0.0, 0.3)),
+        camera_pitch_rad=math.radians(_num(src, "launcher_pose.camera_pitch_deg", pose_d.get("camera_pitch_deg", -35.0))),
+        rangefinder_offset_m=vec3("rangefinder_offset_m", (0.0, 0.0, 0.0)),
+    )
+    count = bould.get("count", 0)
+    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+        raise ScenarioError(src, "terrain.boulders.count", f"must be an integer >= 0, got {count!r}")
+    seed = ter.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ScenarioError(src, "terrain.seed", f"must be an integer, got {seed!r}")
+    rmin = _num(src, "terrain.boulders.radius_min_m", bould.get("radius_min_m", 0.2), positive=True)
+    rmax = _num(src, "terrain.boulders.radius_max_m", bould.get("radius_max_m", 1.0), positive=True)
+    if rmax < rmin:
+        raise ScenarioError(src, "terrain.boulders.radius_max_m", f"{rmax} < radius_min_m {rmin}")
+    res = _num(src, "terrain.resolution_m", ter.get("resolution_m", 0.1), positive=True)
+    if res > 1.0:
+        raise ScenarioError(src, "terrain.resolution_m", f"{res} m is too coarse (max 1.0)")
+    spec = TerrainSpec(
+        lip_distance_m=geometry.lip_distance_m,
+        floor_depth_m=geometry.floor_depth_m,
+        far_wall_distance_m=geometry.far_wall_distance_m,
+        lip_height_m=geometry.lip_height_m,
+        overhang_m=geometry.overhang_m,
+        width_m=_num(src, "terrain.width_m", _req(src, ter, "terrain", "width_m"), positive=True),
+        exit_height_m=exit_h,
+        ridge_width_m=_num(src, "terrain.ridge_width_m", ter.get("ridge_width_m", 2.0), positive=True),
+        roof_thickness_m=_num(src, "terrain.roof_thickness_m", ter.get("roof_thickness_m", 6.0), positive=True),
+        resolution_m=res,
+        roughness_m=_num(src, "terrain.roughness_m", ter.get("roughness_m", 0.15), non_negative=True),
+        roughness_wavelength_m=_num(src, "terrain.roughness_wavelength_m", ter.get("roughness_wavelength_m", 6.0), positive=True),
+        floor_tilt_m=_num(src, "terrain.floor_tilt_m", ter.get("floor_tilt_m", 0.0)),
+        boulder_count=count,
+        boulder_radius_min_m=rmin,
+        boulder_radius_max_m=rmax,
+        boulder_clear_x_m=tx,
+        boulder_clear_y_m=ty,
+        boulder_clear_radius_m=_num(src, "terrain.boulders.clear_radius_m", bould.get("clear_radius_m", 3.0), non_negative=True),
+        seed=seed,
+    )
+    if spec.roof_thickness_m >= geometry.floor_depth_m + geometry.lip_height_m:
+        raise ScenarioError(src, "terrain.roof_thickness_m", "roof reaches the floor")
+    # the terrain must cover the site: inside the pit opening, clear of the walls
+    cx = 0.5 * (geometry.lip_distance_m + geometry.far_wall_distance_m)
+    ax = 0.5 * (geometry.far_wall_distance_m - geometry.lip_distance_m)
+    ay = 0.5 * spec.width_m
+    if ((tx - cx) / ax) ** 2 + (ty / ay) ** 2 >= 1.0:
+        raise ScenarioError(src, "target", f"site ({tx}, {ty}) m is not on the pit floor the terrain covers (opening x {geometry.lip_distance_m}..{geometry.far_wall_distance_m} m, |y| < {ay} m)")
+    sun = _section(src, data, "sun")
+    _check_keys(src, sun, "sun", {"azimuth_deg", "elevation_deg"})
+    az = _num(src, "sun.azimuth_deg", _req(src, sun, "sun", "azimuth_deg"))
+    el = _num(src, "sun.elevation_deg", _req(src, sun, "sun", "elevation_deg"))
+    if not 0.0 < el <= 90.0:
+        raise ScenarioError(src, "sun.elevation_deg", f"must be in (0, 90], got {el}")
+    try:
+        noise = NoiseModel.from_mapping(_section(src, data, "noise", required=False))
+    except NoiseError as exc:
+        raise ScenarioError(src, f"noise.{exc.field}", exc.reason) from exc
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise ScenarioError(src, "description", "must be a string")
+    return Scenario(
+        name=name,
+        description=desc,
+        source=src,
+        gravity_mps2=g,
+        motor_name=motor_name,
+        motor=curve,
+        geometry=geometry,
+        target_xy=(tx, ty),
+        terrain_spec=spec,
+        sun_azimuth_rad=math.radians(az),
+        sun_elevation_rad=math.radians(el),
+        noise=noise,
+        launcher_pose=pose,
+    )

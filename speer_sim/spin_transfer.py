@@ -1,0 +1,92 @@
+"""Spin transfer from the two launcher wheels to the bot, and the loading attitude.
+
+Mechanical convention of the launcher (ours, fixed here): wheel 0 drives the bot about its body +z
+axis (the thrust axis), wheel 1 about its body +y axis; with no slip a wheel speed w gives a body
+rate w r_w / r_b. Slip (and effective-radius error) scales each wheel's transfer by (1 - s), s drawn
+per wheel and run. The loader puts the bot into the launcher so that, if the commanded wheel speeds
+were right, the spin would be along the plan's mean-thrust axis a with the thruster at the plan's cone
+phase at ignition: the attitude at ignition from the plan's cone definition, rotated back by the
+plan's spin over the ignition time. The angular velocity the bot actually gets comes only from the
+wheel speeds through this transfer, never from the plan's spin rate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from speer_sim.rigid_body import quat_from_matrix
+
+FloatArray = NDArray[np.float64]
+
+BOT_RADIUS_M = 0.040
+WHEEL_RADIUS_M = 0.01325
+
+
+def _rot_axis(axis: FloatArray, angle: float) -> FloatArray:
+    """Rotation matrix about a unit axis (Rodrigues)."""
+    k = np.array(
+        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]], dtype=float
+    )
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def thrust_direction_at_ignition(thrust_axis_rad: float, cone_angle_rad: float, cone_phase_rad: float) -> FloatArray:
+    """b_z at ignition: cos(phi) a + sin(phi) (cos(alpha) p + sin(alpha) a x p)."""
+    a = np.array([math.cos(thrust_axis_rad), 0.0, math.sin(thrust_axis_rad)])
+    p = np.array([-math.sin(thrust_axis_rad), 0.0, math.cos(thrust_axis_rad)])
+    axp = np.cross(a, p)
+    return math.cos(cone_angle_rad) * a + math.sin(cone_angle_rad) * (
+        math.cos(cone_phase_rad) * p + math.sin(cone_phase_rad) * axp
+    )
+
+
+def loading_attitude(
+    thrust_axis_rad: float,
+    cone_angle_rad: float,
+    cone_phase_rad: float,
+    spin_rate_radps: float,
+    ignition_time_s: float,
+    wheel_speeds_radps: tuple[float, float],
+) -> FloatArray:
+    """Quaternion (body -> launch frame) of the bot as it leaves the launcher (t = 0)."""
+    a = np.array([math.cos(thrust_axis_rad), 0.0, math.sin(thrust_axis_rad)])
+    bz = thrust_direction_at_ignition(thrust_axis_rad, cone_angle_rad, cone_phase_rad)
+    bz /= np.linalg.norm(bz)
+    perp = a - float(a @ bz) * bz
+    w0, w1 = wheel_speeds_radps
+    if np.linalg.norm(perp) > 1e-9:
+        # roll: wheel-1 axis b_y on the side that makes (0, w1, w0) point along a
+        sign = 1.0 if (w1 * (w0 if abs(w0) > 1e-12 else 1.0)) >= 0.0 else -1.0
+        by = sign * perp / np.linalg.norm(perp)
+    else:  # cone angle zero: roll is free; keep b_y toward launch-frame +y
+        ref = np.array([0.0, 1.0, 0.0])
+        by = ref - float(ref @ bz) * bz
+        by /= np.linalg.norm(by)
+    bx = np.cross(by, bz)
+    r_ign = np.column_stack([bx, by, bz])
+    r_load = _rot_axis(a, -spin_rate_radps * ignition_time_s) @ r_ign
+    return quat_from_matrix(r_load)
+
+
+def body_rates(
+    w0: FloatArray | float,
+    w1: FloatArray | float,
+    slip0: FloatArray | float = 0.0,
+    slip1: FloatArray | float = 0.0,
+    bot_radius_m: float = BOT_RADIUS_M,
+    wheel_radius_m: float = WHEEL_RADIUS_M,
+) -> FloatArray:
+    """Body-frame angular velocity (N, 3) given to the bot by wheel speeds (rad/s) with slip."""
+    ratio = wheel_radius_m / bot_radius_m
+    w0a = np.atleast_1d(np.asarray(w0, dtype=float))
+    w1a = np.atleast_1d(np.asarray(w1, dtype=float))
+    s0 = np.broadcast_to(np.asarray(slip0, dtype=float), w0a.shape)
+    s1 = np.broadcast_to(np.asarray(slip1, dtype=float), w1a.shape)
+    n = max(w0a.size, w1a.size, s0.size, s1.size)
+    out = np.zeros((n, 3))
+    out[:, 1] = ratio * w1a * (1.0 - s1)
+    out[:, 2] = ratio * w0a * (1.0 - s0)
+    return out
