@@ -27,7 +27,7 @@ def _thrust(times: list[float], thrusts: list[float], t: float) -> float:
 def replay(sol, motor, radius_m: float, dt: float = 1e-3) -> tuple[float, np.ndarray, np.ndarray]:
     """(touchdown speed, velocity, position) of the plan flown open-loop."""
     times = [0.0] + [float(t) for t in motor.times_s if t > 0.0]
-    thrusts = [0.0] + [float(f) for f, t in zip(motor.thrusts_n, motor.times_s) if t > 0.0]
+    thrusts = [0.0] + [float(f) for f, t in zip(motor.thrusts_n, motor.times_s, strict=False) if t > 0.0]
     impulse = sum(0.5 * (thrusts[k] + thrusts[k - 1]) * (times[k] - times[k - 1]) for k in range(1, len(times)))
     g = sol.gravity_mps2
     b = sol.thrust_axis_rad
@@ -50,8 +50,17 @@ def replay(sol, motor, radius_m: float, dt: float = 1e-3) -> tuple[float, np.nda
     v0 = sol.launch_speed_mps
     # coast analytically to just before ignition, then integrate
     t = max(0.0, t_ign - 0.01)
-    s = np.array([v0 * math.cos(th) * t, 0.0, v0 * math.sin(th) * t - 0.5 * g * t * t,
-                  v0 * math.cos(th), 0.0, v0 * math.sin(th) - g * t, sol.bot_mass_kg])
+    s = np.array(
+        [
+            v0 * math.cos(th) * t,
+            0.0,
+            v0 * math.sin(th) * t - 0.5 * g * t * t,
+            v0 * math.cos(th),
+            0.0,
+            v0 * math.sin(th) - g * t,
+            sol.bot_mass_kg,
+        ]
+    )
     t_end = t_ign + motor.times_s[-1] + 60.0
     while t < t_end:
         k1 = deriv(t, s)

@@ -17,9 +17,7 @@ def launch_speed(x_m: float, z_m: float, theta_rad: float, g: float) -> float:
     c = math.cos(theta_rad)
     drop = x_m * math.tan(theta_rad) - z_m
     if x_m <= 0.0 or c <= 0.0 or drop <= 0.0:
-        raise InputError(
-            f"no ballistic path through x={x_m:.3f} m, z={z_m:.3f} m at {math.degrees(theta_rad):.2f} deg"
-        )
+        raise InputError(f"no ballistic path through x={x_m:.3f} m, z={z_m:.3f} m at {math.degrees(theta_rad):.2f} deg")
     return math.sqrt(g * x_m * x_m / (2.0 * c * c * drop))
 
 

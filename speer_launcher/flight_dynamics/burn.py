@@ -10,6 +10,7 @@ with the trapezoid rule, so a whole plan costs a few small array operations inst
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -48,7 +49,7 @@ class BurnTables:
     def __init__(self, motor: Motor, mass_kg: float):
         knots = np.asarray(motor.times_s)
         pieces = [knots[:1]]
-        for t0, t1 in zip(knots[:-1], knots[1:]):
+        for t0, t1 in itertools.pairwise(knots):
             n = max(1, math.ceil((t1 - t0) / MAX_STEP_S))
             pieces.append(np.linspace(t0, t1, n + 1)[1:])
         self.motor = motor

@@ -68,7 +68,7 @@ class Motor:
 
     def thrust(self, t: float | np.ndarray) -> np.ndarray:
         """Thrust (N) at time(s) t after ignition; zero outside the burn."""
-        return np.interp(t, self.times_s, self.thrusts_n, left=0.0, right=0.0)
+        return np.asarray(np.interp(t, self.times_s, self.thrusts_n, left=0.0, right=0.0))
 
     def impulse_fraction(self, t: float | np.ndarray) -> np.ndarray:
         """Fraction of the total impulse delivered by time t (exact for the linear curve)."""

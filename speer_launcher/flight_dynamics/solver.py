@@ -57,6 +57,7 @@ class SolverConfig:
     angle_step_deg: float = 1.0
     min_turns_per_burn: float = 1.0  # spin floor for gyroscopic stiffness: omega >= 2 pi n / burn
     spin_direction: int = 1
+    max_touchdown_speed_mps: float = 0.5  # predicted touchdown above this is a refusal
     paper_impulse_ns: float = 20.0
     paper_propellant_kg: float = 0.02493  # paper Fig. "fuel": 24.93 g at Isp 81.78 s
     tolerance_m: float = 1e-7
@@ -73,6 +74,7 @@ class SolverConfig:
             require_finite(name, getattr(self, name))
         require_finite("angle_step_deg", self.angle_step_deg, positive=True)
         require_finite("min_turns_per_burn", self.min_turns_per_burn, non_negative=True)
+        require_finite("max_touchdown_speed_mps", self.max_touchdown_speed_mps, positive=True)
 
 
 @dataclass(frozen=True)
@@ -114,9 +116,7 @@ class _Burn:
 def _check_inputs(g: float, bot: BotParams, launcher: LauncherParams, motor: Motor) -> float:
     g = require_finite("gravity_mps2", g, positive=True)
     if bot.mass_kg <= motor.propellant_mass_kg:
-        raise InputError(
-            f"bot mass_kg {bot.mass_kg} must exceed the motor's propellant {motor.propellant_mass_kg} kg"
-        )
+        raise InputError(f"bot mass_kg {bot.mass_kg} must exceed the motor's propellant {motor.propellant_mass_kg} kg")
     for name in (
         "spring_constant_npm",
         "spring_efficiency",
@@ -140,7 +140,9 @@ def _check_inputs(g: float, bot: BotParams, launcher: LauncherParams, motor: Mot
 
 
 def _paper_motor(motor: Motor, config: SolverConfig) -> Motor:
-    m = motor.scaled(config.paper_impulse_ns / motor.total_impulse_ns, name=f"{motor.name}@{config.paper_impulse_ns:g}Ns")
+    m = motor.scaled(
+        config.paper_impulse_ns / motor.total_impulse_ns, name=f"{motor.name}@{config.paper_impulse_ns:g}Ns"
+    )
     return replace(m, propellant_mass_kg=config.paper_propellant_kg)
 
 
@@ -198,7 +200,11 @@ def solve_lip_depth(
     config = config or SolverConfig()
     d = require_finite("lip_distance_m", lip_distance_m, positive=True)
     h = require_finite("depth_m", depth_m, positive=True)
-    far = d + 65.0 if far_wall_distance_m is None else require_finite("far_wall_distance_m", far_wall_distance_m, positive=True)
+    far = (
+        d + 65.0
+        if far_wall_distance_m is None
+        else require_finite("far_wall_distance_m", far_wall_distance_m, positive=True)
+    )
     geometry = PitGeometry(lip_distance_m=d, floor_depth_m=h, far_wall_distance_m=far)
     g = _check_inputs(gravity_mps2, bot, launcher, motor)
     modelled = _paper_motor(motor, config) if config.model == "paper" else motor
@@ -224,10 +230,12 @@ def _check_angle(th: float, launcher: LauncherParams) -> None:
         )
 
 
-def _auto(context: Callable[[float], _Context], launcher: LauncherParams, config: SolverConfig, g: float) -> LaunchSolution:
+def _auto(
+    context: Callable[[float], _Context], launcher: LauncherParams, config: SolverConfig, g: float
+) -> LaunchSolution:
     """Least arrival-time sensitivity to v0 among angles that clear the lip with margin."""
     lo, hi = launcher.min_launch_angle_rad, launcher.max_launch_angle_rad
-    n = max(2, int(round(math.degrees(hi - lo) / config.angle_step_deg)) + 1)
+    n = max(2, round(math.degrees(hi - lo) / config.angle_step_deg) + 1)
     ranked: list[tuple[float, float]] = []
     for th in np.linspace(lo, hi, n):
         ctx = context(float(th))
@@ -382,10 +390,11 @@ def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
         omega, spin_problems = _pick_spin(ctx, phi_guess)
         for _ in range(4):
             spin = tables.spin(omega)
+            ends = (spin.c_end, spin.c2_end)
             sols = []
             for sigma in (1, -1):
                 b, e = _newton(
-                    lambda v, t, s=sigma: _finite_residual(ctx, th, tables, (spin.c_end, spin.c2_end), s, v, t),  # type: ignore[misc]
+                    lambda v, t, s=sigma, ends=ends: _finite_residual(ctx, th, tables, ends, s, v, t),  # type: ignore[misc]
                     burn_s.v0,
                     burn_s.t_ign,
                     tol,
@@ -401,12 +410,14 @@ def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
                 )
                 best = burn_s
                 break
-            best = min(sols, key=lambda s: (s[0], s[1]))[2]
-            best.omega = omega
-            new_omega, spin_problems = _pick_spin(ctx, best.phi)
+            chosen = min(sols, key=lambda s: (s[0], s[1]))[2]
+            chosen.omega = omega
+            best = chosen
+            new_omega, spin_problems = _pick_spin(ctx, chosen.phi)
             if abs(new_omega - omega) < 1e-6:
                 break
             omega = new_omega
+        assert best is not None
         omega = best.omega
         problems.extend(spin_problems)
     assert best is not None
@@ -421,10 +432,14 @@ def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool) -> 
     if not recommend:  # a candidate angle during the auto search: keep it cheap
         return text
     depth = deepest_floor(ctx.motor, ctx.g, ctx.geometry.lip_distance_m, th, ctx.bot, ctx.launcher, ctx.config)
-    text += f"; deepest reachable floor {depth:.1f} m (lip {ctx.geometry.lip_distance_m:g} m, {math.degrees(th):.1f} deg)"
+    text += (
+        f"; deepest reachable floor {depth:.1f} m (lip {ctx.geometry.lip_distance_m:g} m, {math.degrees(th):.1f} deg)"
+    )
     if ctx.config.recommend_motor:
         bigger = _recommend(ctx, th, need)
-        text += f"; needs a motor of >= {need:.1f} N*s class" + (f" such as {bigger}" if bigger else " (none in the motor library)")
+        text += f"; needs a motor of >= {need:.1f} N*s class" + (
+            f" such as {bigger}" if bigger else " (none in the motor library)"
+        )
     return text
 
 
@@ -460,7 +475,9 @@ def _recommend(ctx: _Context, th: float, need: float) -> str | None:
         motors = available_motors(Path(ctx.config.motor_dir))
     except InputError:
         return None
-    cfg = replace(ctx.config, recommend_motor=False, model="impulsive" if ctx.config.model == "paper" else ctx.config.model)
+    cfg = replace(
+        ctx.config, recommend_motor=False, model="impulsive" if ctx.config.model == "paper" else ctx.config.model
+    )
     for m in motors:
         if m.total_impulse_ns < need or m.propellant_mass_kg >= ctx.bot.mass_kg:
             continue
@@ -523,8 +540,9 @@ def _assemble_finite(
         lateral_offset_m=float(pos[-1, 1]),
         burn_end_miss_m=float(math.hypot(pos[-1, 0] - ctx.site.x_m, pos[-1, 2] - ctx.target_z)),
     )
+    sol = replace(sol, side_impulse_ratio=float(side), extras=extras)
     reasons = problems + _limit_problems(ctx, sol)
-    return replace(sol, feasible=not reasons, reason="; ".join(reasons), side_impulse_ratio=float(side), extras=extras)
+    return replace(sol, feasible=not reasons, reason="; ".join(reasons))
 
 
 def _impulsive(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
@@ -605,7 +623,7 @@ def _common(
         launch_angle_rad=th,
         launch_speed_mps=v0,
         spring_compression_m=x_spring,
-        stepper_target_microsteps=int(round(x_spring * ctx.launcher.stepper_microsteps_per_m)),
+        stepper_target_microsteps=round(x_spring * ctx.launcher.stepper_microsteps_per_m),
         coast_time_s=t_coast,
         impact_velocity_mps=(vx, vz),
         impact_speed_mps=math.hypot(vx, vz),
@@ -628,7 +646,9 @@ def _far_wall_clearance(ctx: _Context, xz: np.ndarray) -> float:
     """Least horizontal gap between the bot's surface and the far wall (rim above the lip height,
     the wall under the overhang below it)."""
     geo = ctx.geometry
-    wall = np.where(xz[:, 1] >= geo.lip_height_m - ctx.radius, geo.far_wall_distance_m, geo.far_wall_distance_m + geo.overhang_m)
+    wall = np.where(
+        xz[:, 1] >= geo.lip_height_m - ctx.radius, geo.far_wall_distance_m, geo.far_wall_distance_m + geo.overhang_m
+    )
     return float(np.min(wall - ctx.radius - xz[:, 0]))
 
 
@@ -636,7 +656,9 @@ def _limit_problems(ctx: _Context, sol: LaunchSolution) -> list[str]:
     out: list[str] = []
     la, cfg = ctx.launcher, ctx.config
     if ctx.site.x_m <= ctx.geometry.lip_distance_m:
-        out.append(f"lip collision: site x {ctx.site.x_m:.2f} m is short of the lip at {ctx.geometry.lip_distance_m:.2f} m")
+        out.append(
+            f"lip collision: site x {ctx.site.x_m:.2f} m is short of the lip at {ctx.geometry.lip_distance_m:.2f} m"
+        )
     elif sol.lip_clearance_m < cfg.min_lip_clearance_m - 1e-9:
         out.append(
             f"lip collision: clearance {sol.lip_clearance_m:.3f} m < required {cfg.min_lip_clearance_m:.3f} m "
@@ -649,15 +671,28 @@ def _limit_problems(ctx: _Context, sol: LaunchSolution) -> list[str]:
             f"(rim at {ctx.geometry.far_wall_distance_m:.2f} m, overhang {ctx.geometry.overhang_m:.2f} m)"
         )
     if sol.spring_compression_m > la.max_compression_m:
-        out.append(f"spring travel: compression {sol.spring_compression_m * 100:.2f} cm > limit {la.max_compression_m * 100:.2f} cm")
+        out.append(
+            f"spring travel: compression {sol.spring_compression_m * 100:.2f} cm "
+            f"> limit {la.max_compression_m * 100:.2f} cm"
+        )
     force = la.spring_constant_npm * sol.spring_compression_m
     if force > la.max_spring_force_n:
         out.append(f"spring force limit: {force:.1f} N > stepper/cable limit {la.max_spring_force_n:.1f} N")
     if sol.cone_angle_rad > la.max_cone_angle_rad + 1e-12:
         out.append(
-            f"cone angle {math.degrees(sol.cone_angle_rad):.1f} deg > limit {math.degrees(la.max_cone_angle_rad):.1f} deg "
+            f"cone angle {math.degrees(sol.cone_angle_rad):.1f} deg "
+            f"> limit {math.degrees(la.max_cone_angle_rad):.1f} deg "
             f"(site too shallow: needs {sol.impulse_required_ns:.2f} of {sol.impulse_available_ns:.2f} N*s)"
         )
+    if sol.predicted_touchdown_speed_mps > cfg.max_touchdown_speed_mps:
+        out.append(
+            f"touchdown speed {sol.predicted_touchdown_speed_mps:.2f} m/s "
+            f"> limit {cfg.max_touchdown_speed_mps:.2f} m/s (side impulse at cone angle "
+            f"{math.degrees(sol.cone_angle_rad):.1f} deg, ratio {sol.side_impulse_ratio:.3f})"
+        )
     if sol.ignition_time_s < 0.0:
-        out.append(f"ignition {-sol.ignition_time_s:.2f} s before launch: site too shallow for a {ctx.motor.burn_time_s:.2f} s burn")
+        out.append(
+            f"ignition {-sol.ignition_time_s:.2f} s before launch: "
+            f"site too shallow for a {ctx.motor.burn_time_s:.2f} s burn"
+        )
     return out

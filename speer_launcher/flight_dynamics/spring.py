@@ -17,9 +17,7 @@ import numpy as np
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams
 
 
-def compression_for_speed(
-    v0: float, theta_rad: float, g: float, bot: BotParams, launcher: LauncherParams
-) -> float:
+def compression_for_speed(v0: float, theta_rad: float, g: float, bot: BotParams, launcher: LauncherParams) -> float:
     """Spring compression (m) that releases the bot at v0 (positive root of the energy balance)."""
     a = 0.5 * launcher.spring_efficiency * launcher.spring_constant_npm
     b = (bot.mass_kg + launcher.plate_mass_kg) * g * math.sin(theta_rad)
@@ -27,9 +25,7 @@ def compression_for_speed(
     return (b + math.sqrt(b * b + 4.0 * a * c)) / (2.0 * a)
 
 
-def speed_for_compression(
-    x_m: float, theta_rad: float, g: float, bot: BotParams, launcher: LauncherParams
-) -> float:
+def speed_for_compression(x_m: float, theta_rad: float, g: float, bot: BotParams, launcher: LauncherParams) -> float:
     """Inverse of compression_for_speed (0 if the stroke cannot lift the bot)."""
     m_eff = bot.mass_kg + launcher.plate_mass_kg + launcher.spring_mass_kg / 3.0
     work = 0.5 * launcher.spring_efficiency * launcher.spring_constant_npm * x_m * x_m

@@ -1,0 +1,16 @@
+# trajectory_solver node parameters (ROS 2 params file).
+trajectory_solver:
+  ros__parameters:
+    model: finite                  # finite | impulsive | paper
+    motor: D12                     # name in config/motors/ or a path to a .eng file
+    gravity_mps2: 1.62             # Moon (paper: 1.62 in the text, 1.625 in its notation table)
+    launch_angle_deg: -1.0         # < 0 = auto (least arrival-time sensitivity that clears the lip)
+    scenario: ""                   # path to a config/scenarios/*.yaml; its geometry: section is the pit
+    lip_distance_m: 5.0            # used when no scenario is given (paper's d)
+    floor_depth_m: 40.0
+    far_wall_distance_m: 70.0
+    min_lip_clearance_m: 0.0       # bot surface over the lip
+    lip_crossing_margin_m: 0.25    # (lip, depth) targets pass this far over the lip
+    auto_min_lip_clearance_m: 0.5  # auto angle keeps this gap
+    min_turns_per_burn: 1.0        # spin floor: |omega| >= 2 pi n / burn time
+    spin_direction: 1              # +1 / -1: sign of the spin about the mean-thrust axis

@@ -1,0 +1,171 @@
+"""`speer solve`: a launch plan for one site, as a table or JSON (SI units, angles in degrees)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+from speer_launcher.flight_dynamics.config_files import CONFIG_DIR, load_bot, load_launcher, load_scenario_geometry
+from speer_launcher.flight_dynamics.motor import load_motor
+from speer_launcher.flight_dynamics.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
+from speer_launcher.flight_dynamics.solver import MODELS, SolverConfig, solve, solve_lip_depth
+
+DEFAULT_PIT_WIDTH_M = 65.0  # Marius Hills hole (Haruyama et al. 2009) when no far wall is given
+
+
+def add_common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--gravity", type=float, default=1.62, help="m/s^2 (default 1.62, the Moon)")
+    parser.add_argument("--motor", default="D12", help="motor name in config/motors or a .eng path")
+    parser.add_argument("--model", choices=MODELS, default="finite")
+    parser.add_argument("--angle", default="auto", help="launch angle in degrees, or auto")
+    parser.add_argument("--launcher-config", default=str(CONFIG_DIR / "launcher.yaml"))
+    parser.add_argument("--bot-config", default=str(CONFIG_DIR / "bot.yaml"))
+    parser.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--depth", type=float, help="floor depth H (m, positive) with --lip-distance: the paper's case")
+    where.add_argument("--site", type=float, nargs=2, metavar=("X", "Z"), help="site in the launch frame (m)")
+    where.add_argument("--range", type=float, help="rangefinder range (m), with --elevation")
+    parser.add_argument("--elevation", type=float, help="rangefinder elevation (deg, below horizon < 0)")
+    parser.add_argument("--lip-distance", type=float, default=5.0, help="near lip distance d (m, default 5)")
+    parser.add_argument("--far-wall", type=float, help=f"far wall distance (m, default lip + {DEFAULT_PIT_WIDTH_M:g})")
+    parser.add_argument("--overhang", type=float, default=0.0, help="far wall overhang (m)")
+    parser.add_argument("--scenario", help="scenario YAML: its geometry: section replaces the lip/far-wall flags")
+    add_common(parser)
+
+
+def parse_angle(text: str) -> float | None:
+    if str(text).strip().lower() == "auto":
+        return None
+    try:
+        deg = float(text)
+    except ValueError:
+        raise InputError(f"--angle must be degrees or auto, got {text!r}") from None
+    if not math.isfinite(deg):
+        raise InputError(f"--angle must be finite, got {text!r}")
+    return math.radians(deg)
+
+
+def to_json(sol: LaunchSolution) -> dict[str, Any]:
+    """The issue's JSON keys: SI units, angles in degrees."""
+    deg = math.degrees
+    return {
+        "feasible": sol.feasible,
+        "reason": sol.reason,
+        "model": sol.model,
+        "motor": sol.motor,
+        "gravity_mps2": sol.gravity_mps2,
+        "bot_mass_kg": sol.bot_mass_kg,
+        "site_m": [sol.site_x_m, sol.site_z_m],
+        "launch_speed_mps": sol.launch_speed_mps,
+        "launch_angle_deg": deg(sol.launch_angle_rad),
+        "spring_compression_m": sol.spring_compression_m,
+        "stepper_target_microsteps": sol.stepper_target_microsteps,
+        "coast_time_s": sol.coast_time_s,
+        "impact_velocity_mps": list(sol.impact_velocity_mps),
+        "impact_speed_mps": sol.impact_speed_mps,
+        "thrust_axis_deg": deg(sol.thrust_axis_rad),
+        "cone_angle_deg": deg(sol.cone_angle_rad),
+        "spin_rate_radps": sol.spin_rate_radps,
+        "cone_phase_deg": deg(sol.cone_phase_rad),
+        "wheel_speeds_radps": list(sol.wheel_speeds_radps),
+        "ignition_time_s": sol.ignition_time_s,
+        "burn_time_s": sol.burn_time_s,
+        "predicted_touchdown_speed_mps": sol.predicted_touchdown_speed_mps,
+        "lip_clearance_m": sol.lip_clearance_m,
+        "impulse_required_ns": sol.impulse_required_ns,
+        "impulse_available_ns": sol.impulse_available_ns,
+        "side_impulse_ratio": sol.side_impulse_ratio,
+        "extras": dict(sol.extras),
+    }
+
+
+def table(sol: LaunchSolution) -> str:
+    j = to_json(sol)
+    rows = [("feasible", "yes" if sol.feasible else "NO")]
+    if sol.reason:
+        rows.append(("reason", sol.reason))
+    fmt = {
+        "model": "{}",
+        "motor": "{}",
+        "site_m": "x {0[0]:.3f}  z {0[1]:.3f}",
+        "launch_angle_deg": "{:.2f}",
+        "launch_speed_mps": "{:.4f}",
+        "spring_compression_m": "{:.5f}",
+        "stepper_target_microsteps": "{}",
+        "lip_clearance_m": "{:.3f}",
+        "coast_time_s": "{:.3f}",
+        "impact_velocity_mps": "[{0[0]:.3f}, {0[1]:.3f}]",
+        "impact_speed_mps": "{:.3f}",
+        "ignition_time_s": "{:.4f}",
+        "burn_time_s": "{:.3f}",
+        "thrust_axis_deg": "{:.3f}",
+        "cone_angle_deg": "{:.3f}",
+        "spin_rate_radps": "{:.4f}",
+        "cone_phase_deg": "{:.2f}",
+        "wheel_speeds_radps": "[{0[0]:.3f}, {0[1]:.3f}]",
+        "side_impulse_ratio": "{:.4f}",
+        "predicted_touchdown_speed_mps": "{:.3f}",
+        "impulse_required_ns": "{:.2f}",
+        "impulse_available_ns": "{:.2f}",
+        "gravity_mps2": "{:.4f}",
+        "bot_mass_kg": "{:.3f}",
+    }
+    rows += [(k, f.format(j[k])) for k, f in fmt.items()]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def _solve(args: argparse.Namespace) -> LaunchSolution:
+    motor = load_motor(args.motor)
+    launcher = load_launcher(args.launcher_config)
+    bot = load_bot(args.bot_config)
+    config = SolverConfig(model=args.model)
+    angle = parse_angle(args.angle)
+    if args.depth is not None:
+        return solve_lip_depth(
+            args.lip_distance,
+            args.depth,
+            motor,
+            gravity_mps2=args.gravity,
+            angle_rad=angle,
+            far_wall_distance_m=args.far_wall,
+            bot=bot,
+            launcher=launcher,
+            config=config,
+        )
+    if args.range is not None:
+        if args.elevation is None:
+            raise InputError("--range needs --elevation")
+        site = LaunchSite.from_range_elevation(args.range, math.radians(args.elevation))
+    else:
+        site = LaunchSite(args.site[0], args.site[1])
+    if args.scenario:
+        geometry, _data = load_scenario_geometry(args.scenario)
+    else:
+        far = args.lip_distance + DEFAULT_PIT_WIDTH_M if args.far_wall is None else args.far_wall
+        geometry = PitGeometry(
+            lip_distance_m=args.lip_distance,
+            floor_depth_m=max(-site.z_m, 1e-3),
+            far_wall_distance_m=far,
+            overhang_m=args.overhang,
+        )
+    return solve(
+        site, geometry, motor, gravity_mps2=args.gravity, angle_rad=angle, bot=bot, launcher=launcher, config=config
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """0 feasible, 1 infeasible (reason printed), 2 bad input (one line, no traceback)."""
+    try:
+        sol = _solve(args)
+    except InputError as exc:
+        print(f"speer solve: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(to_json(sol), indent=2) if args.json else table(sol))
+    return 0 if sol.feasible else 1

@@ -1,0 +1,57 @@
+"""Read the plain YAML parameter files (config/launcher.yaml, bot.yaml, scenarios) into the
+frozen dataclasses, so bad files fail as InputError naming the file and the key."""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, PitGeometry
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+T = TypeVar("T")
+
+
+def read_yaml(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"config file not found: {p}") from None
+    except (OSError, yaml.YAMLError) as exc:
+        raise InputError(f"config file {p} unreadable: {exc}") from None
+    if not isinstance(data, dict):
+        raise InputError(f"config file {p}: expected a mapping at the top level")
+    return data
+
+
+def _build(cls: type[T], data: Any, where: str) -> T:
+    if not isinstance(data, dict):
+        raise InputError(f"{where}: expected a mapping")
+    known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise InputError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    try:
+        return cls(**{k: float(v) for k, v in data.items()})
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
+def load_launcher(path: str | Path = CONFIG_DIR / "launcher.yaml") -> LauncherParams:
+    return _build(LauncherParams, read_yaml(path), str(path))
+
+
+def load_bot(path: str | Path = CONFIG_DIR / "bot.yaml") -> BotParams:
+    return _build(BotParams, read_yaml(path), str(path))
+
+
+def load_scenario_geometry(path: str | Path) -> tuple[PitGeometry, dict[str, Any]]:
+    """(geometry, whole scenario mapping) from a scenario YAML's `geometry:` section."""
+    data = read_yaml(path)
+    if "geometry" not in data:
+        raise InputError(f"scenario {path}: no geometry: section")
+    return _build(PitGeometry, data["geometry"], f"scenario {path} geometry"), data

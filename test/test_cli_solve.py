@@ -1,0 +1,92 @@
+"""`speer solve` / `speer envelope`: exit codes, JSON keys, one-line errors."""
+
+import json
+
+import pytest
+
+from speer_launcher.cli import main
+
+KEYS = {
+    "feasible",
+    "reason",
+    "launch_speed_mps",
+    "launch_angle_deg",
+    "spring_compression_m",
+    "coast_time_s",
+    "impact_velocity_mps",
+    "impact_speed_mps",
+    "thrust_axis_deg",
+    "cone_angle_deg",
+    "spin_rate_radps",
+    "cone_phase_deg",
+    "wheel_speeds_radps",
+    "ignition_time_s",
+    "burn_time_s",
+    "predicted_touchdown_speed_mps",
+    "lip_clearance_m",
+    "impulse_required_ns",
+    "impulse_available_ns",
+    "gravity_mps2",
+    "bot_mass_kg",
+    "motor",
+}
+
+
+def run_json(capsys, *argv):
+    rc = main(["solve", *argv, "--json"])
+    return rc, json.loads(capsys.readouterr().out)
+
+
+def test_40m_json_has_every_key(capsys):
+    rc, out = run_json(capsys, "--lip-distance", "5", "--depth", "40", "--angle", "45")
+    assert rc == 0 and set(out) >= KEYS
+    assert out["feasible"] and out["launch_angle_deg"] == pytest.approx(45.0)
+    assert len(out["impact_velocity_mps"]) == 2 and len(out["wheel_speeds_radps"]) == 2
+    assert out["motor"] == "D12" and out["impulse_available_ns"] == pytest.approx(16.84, abs=0.005)
+
+
+def test_paper_model_numbers(capsys):
+    rc, out = run_json(capsys, "--lip-distance", "5", "--depth", "80", "--angle", "45", "--model", "paper")
+    assert rc == 0
+    assert out["launch_speed_mps"] == pytest.approx(2.8460, abs=5e-5)
+    assert out["spring_compression_m"] == pytest.approx(0.0449, abs=5e-5)
+
+
+def test_80m_infeasible_exits_1_with_reason(capsys):
+    rc, out = run_json(capsys, "--lip-distance", "5", "--depth", "80", "--angle", "45")
+    assert rc == 1 and not out["feasible"]
+    assert "impulse needed" in out["reason"] and "SPEER_E30" in out["reason"]
+
+
+def test_range_elevation_and_site_and_table(capsys):
+    assert main(["solve", "--range", "45", "--elevation", "-65"]) == 0
+    text = capsys.readouterr().out
+    assert "cone_angle_deg" in text and "feasible" in text
+    rc, out = run_json(capsys, "--site", "17", "-40", "--angle", "auto")
+    assert rc == 0 and out["feasible"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "word"),
+    [
+        (["--range", "nan", "--elevation", "-60"], "range_m"),
+        (["--range", "-5", "--elevation", "-60"], "range_m"),
+        (["--site", "10", "5"], "z_m"),
+        (["--site", "17", "-40", "--gravity", "0"], "gravity"),
+        (["--site", "17", "-40", "--motor", "nope"], "motor"),
+        (["--site", "17", "-40", "--angle", "steep"], "--angle"),
+        (["--range", "40"], "--elevation"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(capsys, argv, word):
+    assert main(["solve", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert word in err and "\n" not in err and "Traceback" not in err
+
+
+def test_envelope_json(capsys):
+    assert main(["envelope", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert 60.0 < out["max_depth_m"] < 80.0
+    assert main(["envelope", "--json", "--model", "paper", "--gravity", "1.625"]) == 0
+    assert json.loads(capsys.readouterr().out)["max_depth_m"] == pytest.approx(123.5, abs=0.5)

@@ -1,0 +1,66 @@
+"""RASP parser and D12 curve facts (HARDWARE.md)."""
+
+import pytest
+
+from speer_launcher.flight_dynamics.motor import MotorFileError, load_motor, parse_eng
+from speer_launcher.flight_dynamics.plan import InputError
+
+GOOD = "; c\nX1 24 70 0-3 0.01 0.03 Acme\n0.1 5\n0.5 5\n0.6 0\n"
+
+
+def test_d12_curve_facts():
+    m = load_motor("D12")
+    assert m.total_impulse_ns == pytest.approx(16.84, abs=0.005)
+    assert m.peak_thrust_n == pytest.approx(29.73)
+    assert m.peak_time_s == pytest.approx(0.282)
+    assert m.burn_time_s == pytest.approx(1.65)
+    assert m.average_thrust_n == pytest.approx(10.2, abs=0.05)
+    assert m.propellant_mass_kg == pytest.approx(0.0211)
+    assert m.times_s[0] == 0.0 and m.thrusts_n[0] == 0.0  # implied start point
+
+
+def test_mass_flow_follows_thrust():
+    m = load_motor("D12")
+    assert float(m.impulse_fraction(m.burn_time_s)) == pytest.approx(1.0)
+    assert float(m.propellant_burnt(m.burn_time_s)) == pytest.approx(m.propellant_mass_kg)
+    assert float(m.mass_flow(0.282)) == pytest.approx(0.0211 * 29.73 / m.total_impulse_ns)
+    assert float(m.impulse_fraction(0.0)) == 0.0
+
+
+def test_lookup_by_name_stem_and_path():
+    assert load_motor("d12").name == "D12"
+    assert load_motor("E30").total_impulse_ns == pytest.approx(30.0, abs=0.01)
+    assert load_motor("config/motors/Estes_D12.eng").name == "D12"
+    with pytest.raises(InputError, match="not found"):
+        load_motor("Z99")
+
+
+def test_parses_minimal_file():
+    m = parse_eng(GOOD)
+    assert m.times_s == (0.0, 0.1, 0.5, 0.6)
+    assert m.total_impulse_ns == pytest.approx(0.25 + 2.0 + 0.25)
+
+
+@pytest.mark.parametrize(
+    ("text", "where", "why"),
+    [
+        ("X1 24 70 0 0.01 0.03\n0.1 5\n0.2 0\n", ":1", "7 fields"),
+        ("X1 24 70 0 0.01 0.03 A\n0.1 5\n0.1 4\n0.3 0\n", ":3", "does not increase"),
+        ("X1 24 70 0 0.01 0.03 A\n0.1 five\n0.2 0\n", ":2", "not a number"),
+        ("X1 24 70 0 0.01 0.03 A\n0.1 -5\n0.2 0\n", ":2", "negative thrust"),
+        ("X1 24 70 0 0.01 0.03 A\n0.1 5\n0.2 3\n", ":3", "zero thrust"),
+        ("X1 24 70 0 0.05 0.03 A\n0.1 5\n0.2 0\n", ":1", "exceeds total"),
+        ("X1 24 70 0 0.01 0.03 A\n0.1 5\n0.2 0\n0.3 1\n", ":4", "after the zero-thrust"),
+        ("X1 24 70 0 0.01 0.03 A\n0.1 5 7\n0.2 0\n", ":2", "2 fields"),
+        ("; only a comment\n", "", "no header"),
+    ],
+)
+def test_rejects_malformed_with_line_and_reason(text, where, why):
+    with pytest.raises(MotorFileError) as exc:
+        parse_eng(text, "m.eng")
+    assert f"m.eng{where}" in str(exc.value) and why in str(exc.value)
+
+
+def test_missing_file_is_input_error(tmp_path):
+    with pytest.raises(InputError, match="not found"):
+        load_motor(str(tmp_path / "none.eng"))

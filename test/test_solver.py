@@ -1,0 +1,144 @@
+"""Solver numbers pinned: paper checks, the D12 side impulse, the 40 m and 80 m pits, refusals."""
+
+import math
+
+import pytest
+from replay import replay
+
+from speer_launcher.flight_dynamics import ballistics, coning, spring
+from speer_launcher.flight_dynamics.motor import load_motor
+from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, PitGeometry
+from speer_launcher.flight_dynamics.solver import SolverConfig, solve, solve_lip_depth
+
+D12 = load_motor("D12")
+DEG45 = math.radians(45.0)
+PAPER = SolverConfig(model="paper")
+
+
+def test_paper_launch_speed_and_ideal_spring():
+    v0 = ballistics.launch_speed(5.0, 0.0, DEG45, 1.62)
+    assert v0 == pytest.approx(2.8460, abs=5e-5)
+    assert ballistics.launch_speed(5.0, 0.0, DEG45, 1.625) == pytest.approx(2.8504, abs=5e-5)
+    assert spring.ideal_compression(v0, 1.0, 4012.0) == pytest.approx(0.0449, abs=5e-5)
+    sol = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62, angle_rad=DEG45, config=PAPER)
+    assert sol.launch_speed_mps == pytest.approx(2.8460, abs=5e-5)
+    assert sol.spring_compression_m == pytest.approx(0.0449, abs=5e-5)
+
+
+def test_paper_80m_cone_angle_is_35_deg():
+    sol = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.625, angle_rad=DEG45, config=PAPER)
+    assert sol.feasible, sol.reason
+    assert math.degrees(sol.cone_angle_rad) == pytest.approx(35.0, abs=0.5)
+    assert sol.impact_speed_mps == pytest.approx(math.sqrt(2.8504**2 + 2 * 1.625 * 80), rel=1e-6)
+
+
+def test_side_impulse_ratios_of_d12():
+    for w, r in [
+        (3.81, 0.159),
+        (2 * 2 * math.pi / 1.65, 0.173),
+        (3 * 2 * math.pi / 1.65, 0.165),
+        (8.2, 0.145),
+        (12.7, 0.104),
+        (17.2, 0.062),
+    ]:
+        assert coning.side_impulse_ratio(D12, w) == pytest.approx(r, abs=0.0015)
+    # the 120 RPM wheels cap the spin at 4.16 rad/s at zero cone angle
+    assert coning.spin_cap(12.566, 0.01325, 0.04, 0.0) == pytest.approx(4.16, abs=0.005)
+    w, r = coning.best_spin_rate(D12, 3.0, 4.16)
+    assert w == pytest.approx(3.82, abs=0.02) and r == pytest.approx(0.159, abs=0.001)
+
+
+def test_spring_energy_model_beats_ideal_and_inverts():
+    bot, la = BotParams(), LauncherParams()
+    x = spring.compression_for_speed(2.846, DEG45, 1.62, bot, la)
+    assert x > spring.ideal_compression(2.846, 1.0, 4012.0)
+    assert spring.speed_for_compression(x, DEG45, 1.62, bot, la) == pytest.approx(2.846, rel=1e-9)
+    eta = spring.fit_spring_efficiency(
+        [x, 1.1 * x], [2.846, spring.speed_for_compression(1.1 * x, DEG45, 1.62, bot, la)], DEG45, 1.62, bot, la
+    )
+    assert eta == pytest.approx(la.spring_efficiency, rel=1e-9)
+
+
+def test_d12_80m_is_infeasible_and_names_the_motor():
+    sol = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    assert not sol.feasible
+    assert sol.impulse_required_ns > sol.impulse_available_ns == pytest.approx(16.84, abs=0.005)
+    assert 17.0 < sol.impulse_required_ns < 20.0
+    assert "impulse needed" in sol.reason and "16.84" in sol.reason
+    assert "deepest reachable floor" in sol.reason and "SPEER_E30" in sol.reason
+
+
+def test_40m_finite_plan_is_consistent_and_replays_soft():
+    sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    assert sol.feasible, sol.reason
+    assert 30.0 < math.degrees(sol.cone_angle_rad) < 45.0
+    assert 90.0 < math.degrees(sol.thrust_axis_rad) < 100.0  # up and back against the fall
+    assert 0.0 < sol.ignition_time_s < sol.coast_time_s
+    assert sol.predicted_touchdown_speed_mps < 0.2
+    assert sol.lip_clearance_m > 0.25
+    r_b, r_w = 0.04, 0.01325
+    w0, w1 = sol.wheel_speeds_radps
+    assert w0 == pytest.approx(abs(sol.spin_rate_radps) * math.cos(sol.cone_angle_rad) * r_b / r_w)
+    assert w1 == pytest.approx(abs(sol.spin_rate_radps) * math.sin(sol.cone_angle_rad) * r_b / r_w)
+    assert max(w0, w1) <= LauncherParams().wheel_max_speed_radps
+    speed, _v, p = replay(sol, D12, r_b, dt=5e-4)
+    assert speed == pytest.approx(sol.predicted_touchdown_speed_mps, abs=0.01)
+    assert p[0] == pytest.approx(sol.site_x_m, abs=0.05)
+    # the impulsive model needs less than the finite one: gravity acts during the burn
+    imp = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45, config=SolverConfig(model="impulsive"))
+    assert imp.impulse_required_ns < sol.impulse_required_ns
+
+
+def test_cone_phase_puts_residual_in_plane():
+    sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    naive = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    shifted = type(naive)(**{**naive.__dict__, "cone_phase_rad": naive.cone_phase_rad + math.pi / 2})
+    bad, _v, _p = replay(shifted, D12, 0.04)
+    good, _v, _p = replay(sol, D12, 0.04)
+    assert bad > 1.0 > 0.2 > good  # a quarter-turn phase error leaves the side impulse as speed
+
+
+def test_auto_angle_reaches_site():
+    sol = solve(LaunchSite(17.0, -40.0), PitGeometry(5.0, 40.0, 70.0), D12, gravity_mps2=1.62)
+    assert sol.feasible, sol.reason
+    assert sol.lip_clearance_m >= 0.5
+    assert sol.extras["angle_auto"] == 1.0
+
+
+def test_refusals_name_the_limit():
+    geo = PitGeometry(5.0, 40.0, 70.0)
+    short = solve(LaunchSite(4.0, -40.0), geo, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    assert not short.feasible and "lip collision" in short.reason
+    far = solve(LaunchSite(17.0, -40.0), PitGeometry(5.0, 40.0, 16.0), D12, gravity_mps2=1.62, angle_rad=DEG45)
+    assert not far.feasible and "far-wall collision" in far.reason
+    weak = LauncherParams(max_spring_force_n=100.0, max_compression_m=0.03)
+    sp = solve(LaunchSite(17.0, -40.0), geo, D12, gravity_mps2=1.62, angle_rad=DEG45, launcher=weak)
+    assert "spring force limit" in sp.reason and "spring travel" in sp.reason
+    slow = LauncherParams(wheel_max_speed_radps=6.0)
+    ws = solve(LaunchSite(17.0, -40.0), geo, D12, gravity_mps2=1.62, angle_rad=DEG45, launcher=slow)
+    assert not ws.feasible and "wheel servo limit" in ws.reason
+    shallow = solve_lip_depth(5.0, 3.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    assert not shallow.feasible and "touchdown speed" in shallow.reason
+    lip = solve(LaunchSite(5.5, -10.0), geo, D12, gravity_mps2=1.62, angle_rad=math.radians(15))
+    assert not lip.feasible and "lip collision" in lip.reason
+
+
+@pytest.mark.parametrize(
+    ("call", "name"),
+    [
+        (lambda: solve(LaunchSite(17.0, -40.0), PitGeometry(5.0, 40.0, 70.0), D12, gravity_mps2=0.0), "gravity"),
+        (
+            lambda: solve(LaunchSite(17.0, -40.0), PitGeometry(5.0, 40.0, 70.0), D12, gravity_mps2=float("nan")),
+            "gravity",
+        ),
+        (lambda: LaunchSite(float("inf"), -3.0), "x_m"),
+        (lambda: LaunchSite(-1.0, -3.0), "x_m"),
+        (lambda: LaunchSite.from_range_elevation(-5.0, -1.0), "range_m"),
+        (lambda: solve(LaunchSite(17.0, 2.0), PitGeometry(5.0, 40.0, 70.0), D12, gravity_mps2=1.62), "z_m"),
+        (lambda: solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=math.radians(85)), "launch angle"),
+        (lambda: SolverConfig(model="magic"), "model"),
+    ],
+)
+def test_bad_input_names_the_input(call, name):
+    with pytest.raises(InputError, match=name):
+        call()
