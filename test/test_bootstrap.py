@@ -54,3 +54,20 @@ def test_missing_python_stops_make_setup_with_one_clear_line() -> None:
                           timeout=60)
     assert proc.returncode != 0
     assert "[setup] ERROR: 'python9.9' not found: install Python 3.11 or 3.12" in proc.stdout + proc.stderr
+
+
+def test_system_ros_path_sources_setup_bash_and_skips_wheels(tmp_path: Path) -> None:
+    fake = tmp_path / "setup.bash"
+    fake.write_text("export AMENT_PREFIX_PATH=/opt/ros/jazzy\nexport ROS_DISTRO=jazzy\n")
+    saved = bootstrap.ROS_SETUP
+    bootstrap.ROS_SETUP = fake
+    try:
+        env = bootstrap.build_env(use_system_ros=True)
+    finally:
+        bootstrap.ROS_SETUP = saved
+    assert env["ROS_DISTRO"] == "jazzy"
+    assert env["AMENT_PREFIX_PATH"] == "/opt/ros/jazzy"  # not replaced by the venv prefix
+    assert env["PATH"].startswith(str(bootstrap.VENV / "bin"))
+    names = [p.name for p in bootstrap.requirement_files(use_system_ros=True)]
+    assert "ros-jazzy.txt" not in names and "python-ros-host.txt" in names
+    assert "ros-jazzy.txt" in [p.name for p in bootstrap.requirement_files(use_system_ros=False)]

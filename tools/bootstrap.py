@@ -21,7 +21,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 VENV = ROOT / ".venv"
-ROS_SETUP = Path("/opt/ros/jazzy/setup.bash")
+ROS_SETUP = Path(os.environ.get("SPEER_ROS_SETUP", "/opt/ros/jazzy/setup.bash"))
 REQ = ROOT / "requirements"
 STAMPS = VENV / ".speer-stamps"
 # Paths the ros wheels' exported CMake targets name from the machine that built them.
@@ -103,11 +103,15 @@ def create_venv(use_system_ros: bool) -> None:
     run("create venv", cmd, hint="is python3-venv installed?")
 
 
-def install_requirements(use_system_ros: bool, env: dict[str, str]) -> None:
+def requirement_files(use_system_ros: bool) -> list[Path]:
+    """With system ROS: numpy 1.x (ROS's compiled messages need it) and no ros-* wheels."""
     if use_system_ros:
-        files = [REQ / "python-ros-host.txt", REQ / "dev.txt"]
-    else:
-        files = [REQ / "python.txt", REQ / "dev.txt", REQ / "ros-jazzy.txt"]
+        return [REQ / "python-ros-host.txt", REQ / "dev.txt"]
+    return [REQ / "python.txt", REQ / "dev.txt", REQ / "ros-jazzy.txt"]
+
+
+def install_requirements(use_system_ros: bool, env: dict[str, str]) -> None:
+    files = requirement_files(use_system_ros)
     digest = digest_paths(files)
     if stamp_ok("requirements", digest):
         say("pinned dependencies: up to date")
