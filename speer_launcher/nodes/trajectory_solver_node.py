@@ -1,7 +1,194 @@
-"""`trajectory_solver_node`: trajectory solver node. Placeholder until the solver issue delivers it."""
+"""`trajectory_solver_node`: service `solve` (LandingSite in, LaunchSolution out) and topic
+`solution` (latched, the latest plan). Also solves every `landing_site` it hears.
 
-from speer_launcher.common.node_main import not_built
+A thin rclpy shell over speer_launcher.flight_dynamics.solver: parameters (validated, with ranges)
+pick the model, motor, gravity and the pit, which comes from a scenario YAML's `geometry:` section
+when `scenario` is set, else from the lip/floor/far-wall parameters.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from speer_msgs.msg import LandingSite
+from speer_msgs.msg import LaunchSolution as LaunchSolutionMsg
+from speer_msgs.srv import SolveLaunch
+
+from speer_launcher.common.diagnostics import DiagnosticsPublisher
+from speer_launcher.common.errors import StartupError
+from speer_launcher.common.node_main import run_node
+from speer_launcher.common.params import ParamSpec, declare
+from speer_launcher.common.paths import config_dir
+from speer_launcher.flight_dynamics.config_files import load_scenario_geometry
+from speer_launcher.flight_dynamics.motor import load_motor
+from speer_launcher.flight_dynamics.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
+from speer_launcher.flight_dynamics.solver import MODELS, SolverConfig, solve
+
+SPECS = (
+    ParamSpec("model", "finite", "solver model", choices=MODELS),
+    ParamSpec("motor", "D12", "motor name in config/motors or a .eng path"),
+    ParamSpec("gravity_mps2", 1.62, "gravity magnitude, m/s^2", min_value=0.01, max_value=30.0),
+    ParamSpec("launch_angle_deg", -1.0, "launch angle, deg; < 0 = auto", min_value=-1.0, max_value=89.0),
+    ParamSpec("scenario", "", "scenario YAML (path or name in config/scenarios); its geometry: is the pit"),
+    ParamSpec("lip_distance_m", 5.0, "near lip distance, m (no scenario)", min_value=0.1, max_value=500.0),
+    ParamSpec("floor_depth_m", 40.0, "floor depth, m (no scenario)", min_value=0.1, max_value=2000.0),
+    ParamSpec("far_wall_distance_m", 70.0, "far wall distance, m (no scenario)", min_value=0.2, max_value=2000.0),
+    ParamSpec("min_lip_clearance_m", 0.0, "required gap over the lip, m", min_value=-1.0, max_value=10.0),
+    ParamSpec(
+        "lip_crossing_margin_m", 0.25, "gap over the lip for (lip, depth) targets, m", min_value=0.0, max_value=10.0
+    ),
+    ParamSpec("auto_min_lip_clearance_m", 0.5, "auto angle keeps this gap, m", min_value=0.0, max_value=10.0),
+    ParamSpec("min_turns_per_burn", 1.0, "spin floor, turns per burn", min_value=0.0, max_value=20.0),
+    ParamSpec(
+        "spin_direction",
+        1,
+        "+1 or -1 about the mean-thrust axis",
+        min_value=-1,
+        max_value=1,
+        check=lambda v: None if v in (1, -1) else f"spin_direction must be +1 or -1, got {v}",
+    ),
+    ParamSpec(
+        "max_touchdown_speed_mps", 0.5, "refuse plans predicted to land faster, m/s", min_value=0.01, max_value=10.0
+    ),
+)
+
+
+def solution_to_msg(sol: LaunchSolution, site_id: int = 0) -> LaunchSolutionMsg:
+    msg = LaunchSolutionMsg()
+    msg.site_id = int(site_id)
+    msg.feasible = bool(sol.feasible)
+    msg.reason = sol.reason or "ok"
+    msg.model = sol.model
+    msg.motor = sol.motor
+    msg.gravity_mps2 = sol.gravity_mps2
+    msg.bot_mass_kg = sol.bot_mass_kg
+    msg.site.x, msg.site.z = sol.site_x_m, sol.site_z_m
+    for name in (
+        "launch_angle_rad",
+        "launch_speed_mps",
+        "spring_compression_m",
+        "coast_time_s",
+        "impact_speed_mps",
+        "thrust_axis_rad",
+        "cone_angle_rad",
+        "spin_rate_radps",
+        "cone_phase_rad",
+        "ignition_time_s",
+        "burn_time_s",
+        "predicted_touchdown_speed_mps",
+        "lip_clearance_m",
+        "impulse_required_ns",
+        "impulse_available_ns",
+        "side_impulse_ratio",
+    ):
+        setattr(msg, name, float(getattr(sol, name)))
+    msg.stepper_target_microsteps = int(sol.stepper_target_microsteps)
+    msg.impact_velocity_mps.x, msg.impact_velocity_mps.z = sol.impact_velocity_mps
+    msg.wheel_speeds_radps = [float(w) for w in sol.wheel_speeds_radps]
+    return msg
+
+
+def site_from_msg(site: LandingSite) -> LaunchSite:
+    """The site's position if it is set, else its range and elevation."""
+    p = site.position
+    if p.x != 0.0 or p.z != 0.0:
+        return LaunchSite(p.x, p.z)
+    return LaunchSite.from_range_elevation(site.range_m, site.elevation_rad)
+
+
+class TrajectorySolverNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("trajectory_solver", **kwargs)
+        self.params = declare(self, SPECS)
+        self.diagnostics = DiagnosticsPublisher(self, "solver", "trajectory_solver")
+        self.solves = 0
+        self.refusals = 0
+        self.input_errors = 0
+        self.latest: LaunchSolution | None = None
+        try:
+            load_motor(str(self.params["motor"]))
+            self.geometry()
+        except InputError as exc:
+            raise StartupError(str(exc)) from None
+        latched = QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE
+        )
+        self.pub = self.create_publisher(LaunchSolutionMsg, "solution", latched)
+        self.srv = self.create_service(SolveLaunch, "solve", self.on_solve)
+        self.sub = self.create_subscription(LandingSite, "landing_site", self.on_landing_site, 10)
+
+    def geometry(self) -> PitGeometry:
+        name = str(self.params["scenario"])
+        if name:
+            path = Path(name)
+            if not path.is_file():
+                path = config_dir() / "scenarios" / (name if name.endswith(".yaml") else name + ".yaml")
+            return load_scenario_geometry(path)[0]
+        return PitGeometry(
+            lip_distance_m=float(self.params["lip_distance_m"]),
+            floor_depth_m=float(self.params["floor_depth_m"]),
+            far_wall_distance_m=float(self.params["far_wall_distance_m"]),
+        )
+
+    def plan(self, site: LandingSite, angle_rad: float = math.nan, model: str = "") -> LaunchSolution:
+        """Solve one site with the current parameters; InputError on bad input."""
+        p = self.params
+        config = SolverConfig(
+            model=model or str(p["model"]),
+            min_lip_clearance_m=float(p["min_lip_clearance_m"]),
+            lip_crossing_margin_m=float(p["lip_crossing_margin_m"]),
+            auto_min_lip_clearance_m=float(p["auto_min_lip_clearance_m"]),
+            min_turns_per_burn=float(p["min_turns_per_burn"]),
+            spin_direction=int(p["spin_direction"]),
+            max_touchdown_speed_mps=float(p["max_touchdown_speed_mps"]),
+        )
+        if math.isnan(angle_rad):
+            angle_rad = math.radians(float(p["launch_angle_deg"])) if float(p["launch_angle_deg"]) >= 0 else math.nan
+        return solve(
+            site_from_msg(site),
+            self.geometry(),
+            load_motor(str(p["motor"])),
+            gravity_mps2=float(p["gravity_mps2"]),
+            angle_rad=None if math.isnan(angle_rad) else angle_rad,
+            config=config,
+        )
+
+    def _publish(self, sol: LaunchSolution, site: LandingSite) -> LaunchSolutionMsg:
+        msg = solution_to_msg(sol, site.site_id)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = site.header.frame_id or "launch"
+        self.latest = sol
+        self.solves += 1
+        self.refusals += 0 if sol.feasible else 1
+        self.pub.publish(msg)
+        self.diagnostics.health.ok(f"solves {self.solves}, refusals {self.refusals}, input errors {self.input_errors}")
+        return msg
+
+    def on_solve(self, request: SolveLaunch.Request, response: SolveLaunch.Response) -> SolveLaunch.Response:
+        try:
+            sol = self.plan(request.site, request.launch_angle_rad, request.model)
+        except InputError as exc:
+            self.input_errors += 1
+            self.diagnostics.health.warn(f"input error: {exc}")
+            response.success = False
+            response.message = f"input error: {exc}"
+            return response
+        response.solution = self._publish(sol, request.site)
+        response.success = sol.feasible
+        response.message = "ok" if sol.feasible else f"infeasible: {sol.reason}"
+        return response
+
+    def on_landing_site(self, site: LandingSite) -> None:
+        try:
+            self._publish(self.plan(site), site)
+        except InputError as exc:
+            self.input_errors += 1
+            self.get_logger().warning(f"landing_site {site.site_id}: {exc}", throttle_duration_sec=5.0)
 
 
 def main() -> int:
-    return not_built("the trajectory solver (solver issue)")
+    return run_node(TrajectorySolverNode)
