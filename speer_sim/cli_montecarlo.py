@@ -15,8 +15,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=1000, help="number of plan-and-fly runs")
     parser.add_argument("--seed", type=int, default=0, help="random seed (runs are reproducible)")
     parser.add_argument("--workers", type=int, default=2, help="solver worker processes")
-    parser.add_argument("--angle", choices=("nominal", "per-run"), default="nominal",
-                        help="launch angle: auto for the nominal site, or auto per noisy measurement")
+    parser.add_argument(
+        "--angle",
+        choices=("nominal", "per-run"),
+        default="nominal",
+        help="launch angle: auto for the nominal site, or auto per noisy measurement",
+    )
     parser.add_argument("--no-baseline", action="store_true", help="skip the paper-rule baseline")
     parser.add_argument("--json", action="store_true", help="print the JSON summary")
     parser.add_argument("--plot", default=None, help="write a PNG of the results here")
@@ -28,10 +32,12 @@ def _fmt(d: dict[str, Any], indent: str = "") -> str:
     def f(v: float | None) -> str:
         return "n/a" if v is None else f"{v:.3f}"
 
-    return (f"{indent}landed (<= 2 m/s) {d['landed_fraction']:.3f}   soft (< 1 m/s) {d['soft_fraction']:.3f}   "
-            f"feasible {d['feasible_fraction']:.3f}\n"
-            f"{indent}touchdown speed p50 {f(ts['p50'])}  p95 {f(ts['p95'])}  max {f(ts['max'])} m/s\n"
-            f"{indent}landing error p50 {f(le['p50'])}  p95 {f(le['p95'])} m")
+    return (
+        f"{indent}landed (<= 2 m/s) {d['landed_fraction']:.3f}   soft (< 1 m/s) {d['soft_fraction']:.3f}   "
+        f"feasible {d['feasible_fraction']:.3f}\n"
+        f"{indent}touchdown speed p50 {f(ts['p50'])}  p95 {f(ts['p95'])}  max {f(ts['max'])} m/s\n"
+        f"{indent}landing error p50 {f(le['p50'])}  p95 {f(le['p95'])} m"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -39,9 +45,14 @@ def run(args: argparse.Namespace) -> int:
         print("speer montecarlo: --runs must be >= 1", file=sys.stderr)
         return 2
     try:
-        res = montecarlo.run(args.scenario, args.runs, args.seed, workers=max(args.workers, 1),
-                             with_baseline=not args.no_baseline,
-                             angle_mode="nominal" if args.angle == "nominal" else "per-run")
+        res = montecarlo.run(
+            args.scenario,
+            args.runs,
+            args.seed,
+            workers=max(args.workers, 1),
+            with_baseline=not args.no_baseline,
+            angle_mode="nominal" if args.angle == "nominal" else "per-run",
+        )
     except scenario.ScenarioError as exc:
         print(f"speer montecarlo: {exc}", file=sys.stderr)
         return 2
@@ -54,8 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(summ, indent=2))
     else:
-        print(f"Monte Carlo {summ['scenario']}: {summ['runs']} runs, seed {summ['seed']}, "
-              f"{summ['runs_per_s']:.0f} runs/s")
+        print(
+            f"Monte Carlo {summ['scenario']}: {summ['runs']} runs, seed {summ['seed']}, {summ['runs_per_s']:.0f} runs/s"
+        )
         print(_fmt(summ, "  "))
         if "baseline" in summ:
             print(f"  baseline: {summ['baseline']['rule']}")

@@ -10,6 +10,7 @@ is recomputed with one exact-length RK4 step from the step's start.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -183,7 +184,7 @@ def fly(
             if not active.any():
                 break
         grid = burn_grid(curve, cfg.burn_step_s)
-        for a, b in zip(grid[:-1], grid[1:], strict=True):
+        for a, b in itertools.pairwise(grid):
             if not active.any():
                 break
             advance(np.full(n, b - a), ("burn", round(float(b - a), 12)), True)

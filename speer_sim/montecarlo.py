@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_launcher.flight_dynamics.plan import InputError, LauncherParams, LaunchSite, LaunchSolution
+from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_sim import baseline, scenario
 from speer_sim.flight import FlightConfig, FlightResult, fly
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
@@ -142,15 +142,25 @@ def _solve_chunk(args: tuple[FloatArray, FloatArray, float | None]) -> list[Laun
         try:
             site0 = LaunchSite.from_range_elevation(float(r), float(el))
             site = LaunchSite(site0.x_m + o[0], site0.z_m + o[2])
-            sol = solve(site, sc.geometry, _W["motor"], gravity_mps2=sc.gravity_mps2, angle_rad=angle,
-                        bot=BotParams(), launcher=_W["launcher"], config=_W["config"])
+            sol = solve(
+                site,
+                sc.geometry,
+                _W["motor"],
+                gravity_mps2=sc.gravity_mps2,
+                angle_rad=angle,
+                bot=BotParams(),
+                launcher=_W["launcher"],
+                config=_W["config"],
+            )
         except InputError:
             sol = None
         out.append(sol)
     return out
 
 
-def plan_all(sc: scenario.Scenario, ranges: FloatArray, elevs: FloatArray, model: str, angle: float | None, workers: int) -> list[LaunchSolution | None]:
+def plan_all(
+    sc: scenario.Scenario, ranges: FloatArray, elevs: FloatArray, model: str, angle: float | None, workers: int
+) -> list[LaunchSolution | None]:
     n = ranges.size
     if workers <= 1 or n < 64:
         _init_worker(sc.source, model)
@@ -173,8 +183,14 @@ def nominal_angle(sc: scenario.Scenario, model: str = "finite") -> float | None:
 
 # --- flying -----------------------------------------------------------------------------------
 
-def fly_plans(sc: scenario.Scenario, plans: list[LaunchSolution | None], d: Draws, lp: LauncherParams,
-              cfg: FlightConfig | None = None) -> FlownBatch:
+
+def fly_plans(
+    sc: scenario.Scenario,
+    plans: list[LaunchSolution | None],
+    d: Draws,
+    lp: LauncherParams,
+    cfg: FlightConfig | None = None,
+) -> FlownBatch:
     """Fly every feasible plan in the true world; infeasible runs fly nothing and count as failed."""
     n = len(plans)
     feasible = np.array([p is not None and p.feasible for p in plans])
@@ -185,46 +201,72 @@ def fly_plans(sc: scenario.Scenario, plans: list[LaunchSolution | None], d: Draw
     axis_err = np.full(n, np.nan)
     v0s = np.full(n, np.nan)
     empty = np.zeros((n, 3))
-    result = FlightResult(np.zeros(n, bool), np.full(n, np.nan), empty.copy(), empty.copy(),
-                          np.tile([1.0, 0, 0, 0], (n, 1)), np.full(n, np.nan), np.full(n, np.nan))
+    result = FlightResult(
+        np.zeros(n, bool),
+        np.full(n, np.nan),
+        empty.copy(),
+        empty.copy(),
+        np.tile([1.0, 0, 0, 0], (n, 1)),
+        np.full(n, np.nan),
+        np.full(n, np.nan),
+    )
     if m == 0:
         return FlownBatch(plans, feasible, result, speed, err, axis_err, v0s)
-    ps = [plans[i] for i in idx]
-    assert all(p is not None for p in ps)
-    theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]  # type: ignore[union-attr]
-    steps = np.array([p.stepper_target_microsteps for p in ps], dtype=float)  # type: ignore[union-attr]
+    ps: list[LaunchSolution] = [p for p in (plans[i] for i in idx) if p is not None]
+    theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]
+    steps = np.array([float(p.stepper_target_microsteps) for p in ps])
     compression = steps / lp.stepper_microsteps_per_m
     eta = lp.spring_efficiency * d.efficiency_factor[idx]
-    sp = SpringParams(spring_constant_npm=lp.spring_constant_npm, spring_mass_kg=lp.spring_mass_kg,
-                      plate_mass_kg=lp.plate_mass_kg)
-    mass = np.array([p.bot_mass_kg for p in ps])  # type: ignore[union-attr]
+    sp = SpringParams(
+        spring_constant_npm=lp.spring_constant_npm, spring_mass_kg=lp.spring_mass_kg, plate_mass_kg=lp.plate_mass_kg
+    )
+    mass = np.array([p.bot_mass_kg for p in ps])
     stroke = launch(sp, compression, eta, theta, mass, sc.gravity_mps2)
     v0 = stroke.speed_mps
     az = sc.launcher_pose.azimuth_rad
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
-    q0 = np.array([loading_attitude(p.thrust_axis_rad, p.cone_angle_rad, p.cone_phase_rad,  # type: ignore[union-attr]
-                                    p.spin_rate_radps, p.ignition_time_s, p.wheel_speeds_radps)  # type: ignore[union-attr]
-                   for p in ps])
-    w = np.array([p.wheel_speeds_radps for p in ps])  # type: ignore[union-attr]
-    w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], lp.wheel_radius_m and 0.04, lp.wheel_radius_m)
+    q0 = np.array(
+        [
+            loading_attitude(
+                p.thrust_axis_rad,
+                p.cone_angle_rad,
+                p.cone_phase_rad,
+                p.spin_rate_radps,
+                p.ignition_time_s,
+                p.wheel_speeds_radps,
+            )
+            for p in ps
+        ]
+    )
+    w = np.array([p.wheel_speeds_radps for p in ps])
+    w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], BotParams().radius_m, lp.wheel_radius_m)
     # loading roll error about the thrust axis, then the spin during the release-timing error
     q0 = quat_mul(q0, quat_exp(np.array([0.0, 0.0, 1.0]) * d.roll_err_rad[idx][:, None]))
     dt_rel = d.release_err_s[idx]
     q0 = quat_mul(q0, quat_exp(w_b * dt_rel[:, None]))
     state = BodyState(p=np.zeros((m, 3)), v=dirn * v0[:, None], q=q0, w_b=w_b, m=mass.copy())
-    t_ign = np.array([p.ignition_time_s for p in ps]) - dt_rel  # type: ignore[union-attr]
+    t_ign = np.array([p.ignition_time_s for p in ps]) - dt_rel
     res = fly(state, t_ign, sc.motor, sc.gravity_mps2, sc.terrain(), cfg)
     tx, ty, _tz = sc.target_point()
     speed[idx] = res.speed_mps
     speed[idx[~res.touched]] = np.nan
     err[idx] = np.hypot(res.p[:, 0] - tx, res.p[:, 1] - ty)
-    a = np.stack([np.cos([p.thrust_axis_rad for p in ps]), np.zeros(m), np.sin([p.thrust_axis_rad for p in ps])], axis=-1)  # type: ignore[union-attr]
+    a = np.stack(
+        [np.cos([p.thrust_axis_rad for p in ps]), np.zeros(m), np.sin([p.thrust_axis_rad for p in ps])], axis=-1
+    )
     w_i = quat_rotate(q0, w_b)
     cosang = np.sum(w_i * a, axis=-1) / np.maximum(np.linalg.norm(w_i, axis=-1), 1e-12)
     axis_err[idx] = np.arccos(np.clip(np.abs(cosang), -1.0, 1.0))
     v0s[idx] = v0
-    full = FlightResult(np.zeros(n, bool), np.full(n, np.nan), empty.copy(), empty.copy(),
-                        np.tile([1.0, 0, 0, 0], (n, 1)), np.full(n, np.nan), np.full(n, np.nan))
+    full = FlightResult(
+        np.zeros(n, bool),
+        np.full(n, np.nan),
+        empty.copy(),
+        empty.copy(),
+        np.tile([1.0, 0, 0, 0], (n, 1)),
+        np.full(n, np.nan),
+        np.full(n, np.nan),
+    )
     full.touched[idx] = res.touched
     full.t_s[idx] = res.t_s
     full.p[idx] = res.p
@@ -235,8 +277,15 @@ def fly_plans(sc: scenario.Scenario, plans: list[LaunchSolution | None], d: Draw
     return FlownBatch(plans, feasible, full, speed, err, axis_err, v0s)
 
 
-def run(scenario_name: str, runs: int, seed: int, workers: int = 2, with_baseline: bool = True,
-        angle_mode: str = "nominal", cfg: FlightConfig | None = None) -> MonteCarloResult:
+def run(
+    scenario_name: str,
+    runs: int,
+    seed: int,
+    workers: int = 2,
+    with_baseline: bool = True,
+    angle_mode: str = "nominal",
+    cfg: FlightConfig | None = None,
+) -> MonteCarloResult:
     t0 = time.perf_counter()
     sc = scenario.load(scenario_name)
     rng = np.random.default_rng(seed)
@@ -246,8 +295,11 @@ def run(scenario_name: str, runs: int, seed: int, workers: int = 2, with_baselin
     notes: list[str] = []
     angle = nominal_angle(sc) if angle_mode == "nominal" else None
     if angle_mode == "nominal":
-        notes.append("launch angle: auto choice for the nominal site, kept for every noisy re-plan"
-                     if angle is not None else "nominal site infeasible: each run plans its own angle")
+        notes.append(
+            "launch angle: auto choice for the nominal site, kept for every noisy re-plan"
+            if angle is not None
+            else "nominal site infeasible: each run plans its own angle"
+        )
     ts = time.perf_counter()
     plans = plan_all(sc, ranges, elevs, "finite", angle, workers)
     base_plans: list[LaunchSolution | None] = []
@@ -284,8 +336,11 @@ def _stats(b: FlownBatch) -> dict[str, Any]:
         "feasible_fraction": float(np.mean(b.feasible)) if n else 0.0,
         "landed_fraction": float(np.mean(sp <= LANDED_MPS)) if n else 0.0,
         "soft_fraction": float(np.mean(sp < SOFT_MPS)) if n else 0.0,
-        "touchdown_speed_mps": {"p50": q(finite_sp, 50), "p95": q(finite_sp, 95),
-                                "max": float(finite_sp.max()) if finite_sp.size else None},
+        "touchdown_speed_mps": {
+            "p50": q(finite_sp, 50),
+            "p95": q(finite_sp, 95),
+            "max": float(finite_sp.max()) if finite_sp.size else None,
+        },
         "landing_error_m": {"p50": q(err, 50), "p95": q(err, 95)},
         "infeasible_reasons": reasons,
     }

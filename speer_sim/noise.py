@@ -58,7 +58,9 @@ class NoiseModel:
                 raise NoiseError(f.name, f"must be a finite number, got {v!r}")
             floor = FLOORS[f.name]
             if float(v) < floor:
-                raise NoiseError(f.name, f"{v} is below the hardware floor {floor} (a scenario may raise noise, never lower it)")
+                raise NoiseError(
+                    f.name, f"{v} is below the hardware floor {floor} (a scenario may raise noise, never lower it)"
+                )
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None) -> NoiseModel:

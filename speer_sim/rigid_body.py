@@ -65,7 +65,7 @@ def quat_body_z(q: FloatArray) -> FloatArray:
 
 def quat_to_matrix(q: FloatArray) -> FloatArray:
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty(q.shape[:-1] + (3, 3))
+    r = np.empty((*q.shape[:-1], 3, 3))
     r[..., 0, 0] = 1 - 2 * (y * y + z * z)
     r[..., 0, 1] = 2 * (x * y - w * z)
     r[..., 0, 2] = 2 * (x * z + w * y)
@@ -99,7 +99,7 @@ def quat_from_matrix(r: FloatArray) -> FloatArray:
             q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
         qa = np.array(q)
         out[i] = qa * (1.0 if qa[0] >= 0 else -1.0) / np.linalg.norm(qa)
-    return out.reshape(r.shape[:-2] + (4,))
+    return out.reshape((*r.shape[:-2], 4))
 
 
 def sphere_inertia(mass_kg: FloatArray | float, radius_m: float) -> FloatArray:

@@ -69,7 +69,9 @@ class Scenario:
 
     def sun_direction(self) -> np.ndarray:
         ce = math.cos(self.sun_elevation_rad)
-        return np.array([ce * math.cos(self.sun_azimuth_rad), ce * math.sin(self.sun_azimuth_rad), math.sin(self.sun_elevation_rad)])
+        return np.array(
+            [ce * math.cos(self.sun_azimuth_rad), ce * math.sin(self.sun_azimuth_rad), math.sin(self.sun_elevation_rad)]
+        )
 
 
 _CACHE: dict[TerrainSpec, Terrain] = {}
@@ -116,7 +118,9 @@ def _req(src: str, sec: dict[str, Any], prefix: str, key: str) -> Any:
 def _check_keys(src: str, sec: dict[str, Any], prefix: str, allowed: set[str]) -> None:
     for k in sec:
         if k not in allowed:
-            raise ScenarioError(src, f"{prefix}.{k}" if prefix else str(k), f"unknown field (allowed: {', '.join(sorted(allowed))})")
+            raise ScenarioError(
+                src, f"{prefix}.{k}" if prefix else str(k), f"unknown field (allowed: {', '.join(sorted(allowed))})"
+            )
 
 
 def resolve_path(name_or_path: str) -> Path:
@@ -143,7 +147,23 @@ def load(name_or_path: str, motor_dir: Path = MOTOR_DIR) -> Scenario:
 def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(src, "(file)", "top level must be a mapping")
-    _check_keys(src, data, "", {"name", "description", "gravity_mps2", "motor", "geometry", "target", "terrain", "sun", "noise", "launcher_pose"})
+    _check_keys(
+        src,
+        data,
+        "",
+        {
+            "name",
+            "description",
+            "gravity_mps2",
+            "motor",
+            "geometry",
+            "target",
+            "terrain",
+            "sun",
+            "noise",
+            "launcher_pose",
+        },
+    )
     for key in ("name", "gravity_mps2", "motor", "geometry", "target", "terrain", "sun"):
         if key not in data:
             raise ScenarioError(src, key, "missing required field")
@@ -187,11 +207,31 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
     tx = _num(src, "target.x_m", _req(src, tgt, "target", "x_m"), positive=True)
     ty = _num(src, "target.y_m", tgt.get("y_m", 0.0))
     ter = _section(src, data, "terrain")
-    _check_keys(src, ter, "terrain", {"width_m", "resolution_m", "roughness_m", "roughness_wavelength_m", "floor_tilt_m", "roof_thickness_m", "ridge_width_m", "seed", "boulders"})
+    _check_keys(
+        src,
+        ter,
+        "terrain",
+        {
+            "width_m",
+            "resolution_m",
+            "roughness_m",
+            "roughness_wavelength_m",
+            "floor_tilt_m",
+            "roof_thickness_m",
+            "ridge_width_m",
+            "seed",
+            "boulders",
+        },
+    )
     bould = _section(src, ter, "boulders", required=False)
     _check_keys(src, bould, "terrain.boulders", {"count", "radius_min_m", "radius_max_m", "clear_radius_m"})
     pose_d = _section(src, data, "launcher_pose", required=False)
-    _check_keys(src, pose_d, "launcher_pose", {"exit_height_m", "azimuth_deg", "camera_offset_m", "camera_pitch_deg", "rangefinder_offset_m"})
+    _check_keys(
+        src,
+        pose_d,
+        "launcher_pose",
+        {"exit_height_m", "azimuth_deg", "camera_offset_m", "camera_pitch_deg", "rangefinder_offset_m"},
+    )
     exit_h = _num(src, "launcher_pose.exit_height_m", pose_d.get("exit_height_m", 0.5), non_negative=True)
 
     def vec3(key: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -205,7 +245,9 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         exit_height_m=exit_h,
         azimuth_rad=math.radians(_num(src, "launcher_pose.azimuth_deg", pose_d.get("azimuth_deg", 0.0))),
         camera_offset_m=vec3("camera_offset_m", (0.0, 0.0, 0.3)),
-        camera_pitch_rad=math.radians(_num(src, "launcher_pose.camera_pitch_deg", pose_d.get("camera_pitch_deg", -35.0))),
+        camera_pitch_rad=math.radians(
+            _num(src, "launcher_pose.camera_pitch_deg", pose_d.get("camera_pitch_deg", -35.0))
+        ),
         rangefinder_offset_m=vec3("rangefinder_offset_m", (0.0, 0.0, 0.0)),
     )
     count = bould.get("count", 0)
@@ -233,14 +275,18 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         roof_thickness_m=_num(src, "terrain.roof_thickness_m", ter.get("roof_thickness_m", 6.0), positive=True),
         resolution_m=res,
         roughness_m=_num(src, "terrain.roughness_m", ter.get("roughness_m", 0.15), non_negative=True),
-        roughness_wavelength_m=_num(src, "terrain.roughness_wavelength_m", ter.get("roughness_wavelength_m", 6.0), positive=True),
+        roughness_wavelength_m=_num(
+            src, "terrain.roughness_wavelength_m", ter.get("roughness_wavelength_m", 6.0), positive=True
+        ),
         floor_tilt_m=_num(src, "terrain.floor_tilt_m", ter.get("floor_tilt_m", 0.0)),
         boulder_count=count,
         boulder_radius_min_m=rmin,
         boulder_radius_max_m=rmax,
         boulder_clear_x_m=tx,
         boulder_clear_y_m=ty,
-        boulder_clear_radius_m=_num(src, "terrain.boulders.clear_radius_m", bould.get("clear_radius_m", 3.0), non_negative=True),
+        boulder_clear_radius_m=_num(
+            src, "terrain.boulders.clear_radius_m", bould.get("clear_radius_m", 3.0), non_negative=True
+        ),
         seed=seed,
     )
     if spec.roof_thickness_m >= geometry.floor_depth_m + geometry.lip_height_m:
@@ -250,7 +296,12 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
     ax = 0.5 * (geometry.far_wall_distance_m - geometry.lip_distance_m)
     ay = 0.5 * spec.width_m
     if ((tx - cx) / ax) ** 2 + (ty / ay) ** 2 >= 1.0:
-        raise ScenarioError(src, "target", f"site ({tx}, {ty}) m is not on the pit floor the terrain covers (opening x {geometry.lip_distance_m}..{geometry.far_wall_distance_m} m, |y| < {ay} m)")
+        raise ScenarioError(
+            src,
+            "target",
+            f"site ({tx}, {ty}) m is not on the pit floor the terrain covers (opening x "
+            f"{geometry.lip_distance_m}..{geometry.far_wall_distance_m} m, |y| < {ay} m)",
+        )
     sun = _section(src, data, "sun")
     _check_keys(src, sun, "sun", {"azimuth_deg", "elevation_deg"})
     az = _num(src, "sun.azimuth_deg", _req(src, sun, "sun", "azimuth_deg"))

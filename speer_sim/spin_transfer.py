@@ -27,9 +27,7 @@ WHEEL_RADIUS_M = 0.01325
 
 def _rot_axis(axis: FloatArray, angle: float) -> FloatArray:
     """Rotation matrix about a unit axis (Rodrigues)."""
-    k = np.array(
-        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]], dtype=float
-    )
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]], dtype=float)
     return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 

@@ -61,23 +61,23 @@ class Terrain:
         res = s.resolution_m
         self.x0 = s.lip_distance_m - 2 * res
         self.y0 = -self.fay - 2 * res
-        nx = int(math.ceil((2 * self.fax + 4 * res) / res)) + 1
-        ny = int(math.ceil((2 * self.fay + 4 * res) / res)) + 1
+        nx = math.ceil((2 * self.fax + 4 * res) / res) + 1
+        ny = math.ceil((2 * self.fay + 4 * res) / res) + 1
         self.res = res
         xs = self.x0 + res * np.arange(nx)
         ys = self.y0 + res * np.arange(ny)
         self.grid_x, self.grid_y = xs, ys
         rng = np.random.default_rng(s.seed)
-        X, Y = np.meshgrid(xs, ys, indexing="ij")
-        h = np.full(X.shape, -float(s.floor_depth_m))
-        h -= s.floor_tilt_m * (X - s.lip_distance_m) / max(2 * self.fax, 1e-9)
+        gx_, gy_ = np.meshgrid(xs, ys, indexing="ij")
+        h = np.full(gx_.shape, -float(s.floor_depth_m))
+        h -= s.floor_tilt_m * (gx_ - s.lip_distance_m) / max(2 * self.fax, 1e-9)
         if s.roughness_m > 0:
             for _ in range(6):
                 kdir = rng.uniform(0, 2 * math.pi)
                 lam = s.roughness_wavelength_m * rng.uniform(0.5, 1.5)
                 ph = rng.uniform(0, 2 * math.pi)
                 kx, ky = 2 * math.pi / lam * math.cos(kdir), 2 * math.pi / lam * math.sin(kdir)
-                h += s.roughness_m / math.sqrt(6) * np.sin(kx * X + ky * Y + ph)
+                h += s.roughness_m / math.sqrt(6) * np.sin(kx * gx_ + ky * gy_ + ph)
         self.boulders: list[tuple[float, float, float]] = []
         tries = 0
         while len(self.boulders) < s.boulder_count and tries < 50 * max(s.boulder_count, 1):
@@ -95,7 +95,7 @@ class Terrain:
             i1 = min(int((bx + br - self.x0) / res) + 2, nx)
             j0 = max(int((by - br - self.y0) / res), 0)
             j1 = min(int((by + br - self.y0) / res) + 2, ny)
-            sx, sy = X[i0:i1, j0:j1], Y[i0:i1, j0:j1]
+            sx, sy = gx_[i0:i1, j0:j1], gy_[i0:i1, j0:j1]
             d2 = (sx - bx) ** 2 + (sy - by) ** 2
             cap = np.sqrt(np.maximum(br * br - d2, 0.0)) - 0.3 * br
             base = h[i0:i1, j0:j1]
@@ -122,7 +122,10 @@ class Terrain:
         w = fy - j
         f = self.floor
         return (
-            f[i, j] * (1 - u) * (1 - w) + f[i + 1, j] * u * (1 - w) + f[i, j + 1] * (1 - u) * w + f[i + 1, j + 1] * u * w
+            f[i, j] * (1 - u) * (1 - w)
+            + f[i + 1, j] * u * (1 - w)
+            + f[i, j + 1] * (1 - u) * w
+            + f[i + 1, j + 1] * u * w
         )
 
     def plateau_height(self, x: FloatArray, y: FloatArray) -> FloatArray:

@@ -21,7 +21,7 @@ terrain:
   ridge_width_m: 2.0
   seed: 40
   boulders: {count: 80, radius_min_m: 0.2, radius_max_m: 1.2, clear_radius_m: 4.0}
-sun: {azimuth_deg: 30.0, elevation_deg: 35.0}
+sun: {azimuth_deg: 160.0, elevation_deg: 60.0}
 noise:             # 1 sigma; may be raised above the hardware floors, never lowered
   spring_efficiency_rel: 0.03
   range_m: 0.1

@@ -1,0 +1,103 @@
+"""Render the pit from the launcher's camera: IMX219 intrinsics scaled to the output resolution,
+Lambertian shading from the sun direction, cast shadows (walls, roof, boulders), dark sky."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from speer_sim.raycast import cast
+from speer_sim.terrain import Terrain
+
+FloatArray = NDArray[np.float64]
+
+SENSOR_W_PX = 3280
+SENSOR_H_PX = 2464
+PIXEL_UM = 1.12
+FOCAL_MM = 3.04
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @classmethod
+    def imx219(cls, width: int = 640, height: int = 480) -> CameraIntrinsics:
+        """Full-sensor IMX219 intrinsics scaled to width x height (HFOV 62.2 deg at full width)."""
+        f_px = FOCAL_MM * 1e-3 / (PIXEL_UM * 1e-6)  # 2714 px at 3280 wide
+        sx, sy = width / SENSOR_W_PX, height / SENSOR_H_PX
+        return cls(width, height, f_px * sx, f_px * sy, (width - 1) / 2.0, (height - 1) / 2.0)
+
+    def matrix(self) -> FloatArray:
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+def camera_rays(k: CameraIntrinsics, yaw_rad: float, pitch_rad: float) -> FloatArray:
+    """Unit ray directions (H*W, 3) in the launch frame for a camera looking along yaw/pitch.
+
+    Optical frame: x right, y down, z forward; pitch < 0 looks below the horizon.
+    """
+    u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
+    xo = (u - k.cx) / k.fx
+    yo = (v - k.cy) / k.fy
+    d_opt = np.stack([xo, yo, np.ones_like(xo)], axis=-1).reshape(-1, 3)
+    fwd = np.array(
+        [math.cos(pitch_rad) * math.cos(yaw_rad), math.cos(pitch_rad) * math.sin(yaw_rad), math.sin(pitch_rad)]
+    )
+    left = np.array([-math.sin(yaw_rad), math.cos(yaw_rad), 0.0])
+    up = np.cross(fwd, left)
+    d = d_opt[:, 0:1] * (-left) + d_opt[:, 1:2] * (-up) + d_opt[:, 2:3] * fwd
+    return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+
+def render(
+    terrain: Terrain,
+    position: FloatArray,
+    yaw_rad: float,
+    pitch_rad: float,
+    sun_dir: FloatArray,
+    intrinsics: CameraIntrinsics,
+    albedo: float = 0.6,
+    ambient: float = 0.03,
+    max_range_m: float = 400.0,
+    rng_seed: int = 0,
+) -> FloatArray:
+    """Grey-level image (H, W) float in [0, 1], BGR-ready via np.repeat; see to_bgr8()."""
+    d = camera_rays(intrinsics, yaw_rad, pitch_rad)
+    o = np.asarray(position, dtype=float)
+    t = cast(terrain, o, d, max_range_m=max_range_m, min_step_m=max(terrain.res, 0.1), max_step_m=4.0, bisections=16)
+    img = np.zeros(d.shape[0])
+    hit = np.isfinite(t)
+    if hit.any():
+        p = o + t[hit, None] * d[hit]
+        n = terrain.normal(p)
+        s = np.asarray(sun_dir, dtype=float) / np.linalg.norm(sun_dir)
+        lambert = np.clip(n @ s, 0.0, 1.0)
+        start = p + 0.05 * n
+        ts = cast(
+            terrain,
+            start,
+            np.broadcast_to(s, start.shape),
+            max_range_m=200.0,
+            min_step_m=max(terrain.res, 0.1),
+            max_step_m=2.0,
+            bisections=4,
+        )
+        lit = ~np.isfinite(ts)
+        # regolith texture: deterministic per-position variation
+        tex = 0.85 + 0.15 * np.sin(7.3 * p[:, 0] + 3.1 * np.sin(5.7 * p[:, 1])) * np.cos(4.1 * p[:, 1])
+        img[hit] = np.clip(ambient + albedo * tex * lambert * lit, 0.0, 1.0)
+    return img.reshape(intrinsics.height, intrinsics.width)
+
+
+def to_bgr8(img: FloatArray) -> NDArray[np.uint8]:
+    g = np.clip(np.round(img * 255.0), 0, 255).astype(np.uint8)
+    return np.repeat(g[:, :, None], 3, axis=2)

@@ -1,0 +1,143 @@
+"""Flight core accuracy: attitude map, coast invariants, step convergence, spring stroke, spin."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from speer_sim.flight import FlightConfig, fly
+from speer_sim.rigid_body import (
+    BodyState,
+    attitude_advance,
+    kinetic_energy,
+    quat_body_z,
+    quat_exp,
+    quat_mul,
+    quat_rotate,
+    sphere_inertia,
+)
+from speer_sim.spin_transfer import body_rates, loading_attitude, thrust_direction_at_ignition
+from speer_sim.spring_launch import SpringParams, launch
+from speer_sim.terrain import Terrain, TerrainSpec
+from speer_sim.thrust import MotorFileError, d12, parse_eng
+
+G = 1.62
+
+
+@pytest.fixture(scope="module")
+def flat_pit() -> Terrain:
+    return Terrain(TerrainSpec(5.0, 40.0, 45.0, width_m=40.0, roughness_m=0.0, boulder_count=0))
+
+
+def _state(n: int, v0: float = 3.2, theta: float = math.radians(45), w_b=(0.0, 0.7, 3.0)) -> BodyState:
+    v = np.tile([v0 * math.cos(theta), 0.0, v0 * math.sin(theta)], (n, 1))
+    q = np.tile(quat_exp(np.array([0.3, -0.2, 0.5])), (n, 1))
+    return BodyState(np.zeros((n, 3)), v, q, np.tile(np.array(w_b, float), (n, 1)), np.ones(n))
+
+
+def test_attitude_integration_matches_inertial_rotation() -> None:
+    """Torque-free isotropic spin: stepping q with exp(w_b h) equals one rotation about the fixed
+    inertial axis w = R(q0) w_b by |w| t, for many small steps."""
+    q0 = quat_exp(np.array([[0.4, 0.1, -0.7]]))
+    w_b = np.array([[0.3, 1.1, 3.7]])
+    q = q0.copy()
+    h = np.array([0.01])
+    for _ in range(1000):
+        q = attitude_advance(q, w_b, h)
+    w_i = quat_rotate(q0, w_b)
+    expected = quat_mul(quat_exp(w_i * 10.0), q0)
+    assert np.allclose(np.abs(np.sum(q * expected)), 1.0, atol=1e-10)
+    # the body rate seen in inertial space is unchanged
+    assert np.allclose(quat_rotate(q, w_b), w_i, atol=1e-10)
+
+
+def test_thrust_curve_integrals() -> None:
+    c = d12()
+    assert c.total_impulse_ns == pytest.approx(16.84, abs=0.01)
+    assert c.burn_time_s == pytest.approx(1.65)
+    assert float(c.mass(5.0, 1.0)) == pytest.approx(1.0 - 0.0211)
+    fine = np.linspace(0, 1.65, 200001)
+    assert float(c.impulse(0.7)) == pytest.approx(
+        np.trapezoid(c.thrust(fine[fine <= 0.7]), fine[fine <= 0.7]), rel=1e-5
+    )
+    with pytest.raises(MotorFileError, match=r"bad.eng:3"):
+        parse_eng("D12 24 70 0 0.02 0.04 E\n0.1 5\n0.05 3\n0.2 0\n", "bad.eng")
+
+
+def test_coast_energy_and_momentum(flat_pit: Terrain) -> None:
+    s = _state(3)
+    cfg = FlightConfig(record=True, coast_step_s=0.05)
+    res = fly(s, np.zeros(3), None, G, flat_pit, cfg)
+    assert res.trajectory is not None
+    e0 = float(kinetic_energy(s, 0.04)[0])
+    drift = 0.0
+    for p, v, q in zip(res.trajectory.p, res.trajectory.v, res.trajectory.q, strict=True):
+        st = BodyState(p, v, q, s.w_b, s.m)
+        e = kinetic_energy(st, 0.04)[0] + G * p[0, 2]
+        drift = max(drift, abs(e - e0))
+        assert np.allclose(v[0, :2], s.v[0, :2], atol=1e-12)  # horizontal momentum conserved
+        spin = sphere_inertia(1.0, 0.04) * quat_rotate(q, s.w_b)
+        assert np.allclose(spin[0], sphere_inertia(1.0, 0.04) * quat_rotate(s.q, s.w_b)[0], atol=1e-12)
+    assert drift < 1e-9
+
+
+def test_halving_the_step_changes_touchdown_velocity_below_1mm_s(flat_pit: Terrain) -> None:
+    s = _state(2, v0=3.2)
+    t_ign = np.array([7.0, 7.3])
+    results = []
+    for k in (1, 2, 4):
+        cfg = FlightConfig(coast_step_s=0.05 / k, burn_step_s=0.01 / k)
+        results.append(fly(s, t_ign, d12(), G, flat_pit, cfg))
+    for a, b in itertools.pairwise(results):
+        assert np.all(a.touched) and np.all(b.touched)
+        assert np.max(np.linalg.norm(a.v - b.v, axis=-1)) < 1e-3
+    # and the burn really acted (not a free fall): touchdown is much slower than ballistic
+    assert np.all(results[-1].speed_mps < 8.0)
+
+
+def test_thrust_follows_the_actual_body_axis(flat_pit: Terrain) -> None:
+    """A non-spinning bot with b_z horizontal gets its whole impulse sideways (minus mass flow)."""
+    q = quat_exp(np.array([[0.0, math.pi / 2, 0.0]]))  # body z -> +x
+    assert np.allclose(quat_body_z(q), [[1.0, 0.0, 0.0]], atol=1e-12)
+    s = BodyState(np.zeros((1, 3)), np.array([[0.0, 0.0, 5.0]]), q, np.zeros((1, 3)), np.ones(1))
+    res = fly(s, np.array([0.0]), d12(), G, flat_pit, FlightConfig(record=True))
+    assert res.trajectory is not None
+    run = res.trajectory.run(0)
+    k = np.searchsorted(run["t"], 1.65)
+    vx = run["v"][k, 0]
+    dv_rocket = 16.84 / 1.0  # lower bound; mass flow makes it a little larger
+    assert dv_rocket < vx < dv_rocket * 1.02
+
+
+def test_spring_stroke_limits() -> None:
+    theta = math.radians(45)
+    x = np.array([0.045])
+    ideal = launch(SpringParams(spring_mass_kg=1e-7, plate_mass_kg=1e-7, segments=1), x, np.array([1.0]), theta, 1.0, G)
+    expect = math.sqrt(4012 * 0.045**2 - 2 * G * 0.045 * math.sin(theta))
+    assert ideal.speed_mps[0] == pytest.approx(expect, rel=1e-4)
+    real = launch(SpringParams(), x, np.array([0.92]), theta, 1.0, G, record_pulse=True)
+    # plate + a third of the spring move with the bot: within 0.2 % of the lumped energy estimate
+    lumped = math.sqrt((0.92 * 4012 * 0.045**2 - 2 * 1.037 * G * 0.045 * math.sin(theta)) / (1.037 + 0.010))
+    assert real.speed_mps[0] == pytest.approx(lumped, rel=2e-3)
+    assert 150.0 < real.pulse_accel_mps2.max() < 200.0  # about 18 g
+    assert 0.02 < real.stroke_time_s[0] < 0.035
+
+
+def test_spin_from_wheels_lies_along_the_plan_axis() -> None:
+    beta, phi, alpha, omega, t_ign = math.radians(95), math.radians(40), 0.7, 3.8, 8.0
+    ratio = 0.04 / 0.01325
+    w = (omega * math.cos(phi) * ratio, omega * math.sin(phi) * ratio)
+    q0 = loading_attitude(beta, phi, alpha, omega, t_ign, w)
+    w_b = body_rates(w[0], w[1])
+    w_i = quat_rotate(q0[None, :], w_b)[0]
+    a = np.array([math.cos(beta), 0.0, math.sin(beta)])
+    assert np.allclose(w_i, omega * a, atol=1e-9)
+    # after the coast the thruster is at the plan's cone phase
+    q_ign = attitude_advance(q0[None, :], w_b, np.array([t_ign]))
+    assert np.allclose(quat_body_z(q_ign)[0], thrust_direction_at_ignition(beta, phi, alpha), atol=1e-9)
+    # 2 % slip on wheel 0 tilts the spin axis off a
+    w_s = quat_rotate(q0[None, :], body_rates(w[0], w[1], slip0=0.02))[0]
+    assert math.degrees(math.acos(w_s @ a / np.linalg.norm(w_s))) > 0.3
