@@ -1,7 +1,122 @@
-"""`sim_world_node`: sim world node. Placeholder until the simulator issue delivers it."""
+"""sim_world: owns ground truth during a simulated mission and publishes /clock.
 
-from speer_launcher.common.node_main import not_built
+Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Publishes `/clock`
+(rosgraph_msgs/Clock, sim time advancing `time_scale` x faster than wall time), `sim/bot_pose`
+(geometry_msgs/PoseStamped, launch frame), `sim/bot_twist` (geometry_msgs/TwistStamped: linear in the
+launch frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed), `sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
+`sim/range_truth` (sensor_msgs/Range along the launcher boresight). Sim backends add their own noise.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from rclpy.node import Node
+
+from speer_launcher.common.errors import StartupError
+from speer_launcher.common.params import ParamSpec, declare
+from speer_sim import scenario
+from speer_sim.world import SimWorld
+
+PARAMS = (
+    ParamSpec("scenario", "test_pit_40m", "scenario name in config/scenarios or a YAML path", read_only=True),
+    ParamSpec("seed", 0, "random seed of the world's noise draws", min_value=0, max_value=2**31 - 1, read_only=True),
+    ParamSpec("tick_hz", 100.0, "sim steps per wall second (Hz)", min_value=1.0, max_value=2000.0),
+    ParamSpec("time_scale", 1.0, "sim seconds per wall second", min_value=0.01, max_value=100.0),
+)
 
 
-def main() -> int:
-    return not_built("the simulated world (simulator issue)")
+class SimWorldNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("sim_world", **kwargs)
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import Imu, Range
+        from speer_msgs.msg import ActuatorEvent
+        from std_msgs.msg import String
+
+        self.params = declare(self, PARAMS)
+        try:
+            sc = scenario.load(str(self.params["scenario"]))
+        except scenario.ScenarioError as exc:
+            raise StartupError(str(exc)) from exc
+        self.world = SimWorld(sc, int(self.params["seed"]))
+        self.sim_time_s = 0.0
+        self._Event = ActuatorEvent
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10)
+        self.pose_pub = self.create_publisher(PoseStamped, "sim/bot_pose", 10)
+        self.twist_pub = self.create_publisher(TwistStamped, "sim/bot_twist", 10)
+        self.phase_pub = self.create_publisher(String, "sim/bot_phase", 10)
+        self.imu_pub = self.create_publisher(Imu, "sim/imu_truth", 10)
+        self.range_pub = self.create_publisher(Range, "sim/range_truth", 10)
+        self.create_subscription(ActuatorEvent, "sim/actuator_events", self.on_event, 10)
+        self._msgs = (Clock, PoseStamped, TwistStamped, String, Imu, Range)
+        self.timer = self.create_timer(1.0 / float(self.params["tick_hz"]), self.tick)
+
+    def on_event(self, msg: Any) -> None:
+        e, v, t = self._Event, list(msg.value), self.sim_time_s
+        try:
+            if msg.event == e.EVENT_SET_ELEVATION:
+                self.world.set_elevation(v[0])
+            elif msg.event == e.EVENT_SET_PRELOAD:
+                self.world.set_preload(v[0])
+            elif msg.event == e.EVENT_SET_WHEELS:
+                self.world.set_wheels(v[0], v[1])
+            elif msg.event == e.EVENT_LOAD_ATTITUDE:
+                self.world.load_attitude([v[3], v[0], v[1], v[2]])
+            elif msg.event == e.EVENT_RELEASE:
+                self.world.release(t)
+            elif msg.event == e.EVENT_IGNITE:
+                self.world.ignite(t)
+            elif msg.event == e.EVENT_RESET:
+                self.world.reset()
+            else:
+                self.get_logger().warning(f"unknown actuator event {msg.event}", throttle_duration_sec=5.0)
+        except (IndexError, ValueError) as exc:
+            self.get_logger().error(f"rejected actuator event {msg.event}: {exc}", throttle_duration_sec=1.0)
+
+    def tick(self) -> None:
+        clock_t, pose_t, twist_t, string_t, imu_t, range_t = self._msgs
+        self.sim_time_s += float(self.params["time_scale"]) / float(self.params["tick_hz"])
+        sec = int(self.sim_time_s)
+        stamp_ns = round((self.sim_time_s - sec) * 1e9)
+        c = clock_t()
+        c.clock.sec, c.clock.nanosec = sec, min(stamp_ns, 999_999_999)
+        self.clock_pub.publish(c)
+        b = self.world.bot(self.sim_time_s)
+        ps = pose_t()
+        ps.header.stamp = c.clock
+        ps.header.frame_id = "launcher"
+        ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(x) for x in b.p)
+        q = ps.pose.orientation
+        q.w, q.x, q.y, q.z = (float(x) for x in b.q)
+        self.pose_pub.publish(ps)
+        tw = twist_t()
+        tw.header = ps.header
+        tw.twist.linear.x, tw.twist.linear.y, tw.twist.linear.z = (float(x) for x in b.v)
+        tw.twist.angular.x, tw.twist.angular.y, tw.twist.angular.z = (float(x) for x in b.w_b)
+        self.twist_pub.publish(tw)
+        self.phase_pub.publish(string_t(data=b.phase))
+        f, w = self.world.imu(self.sim_time_s)
+        im = imu_t()
+        im.header.stamp = c.clock
+        im.header.frame_id = "bot"
+        im.linear_acceleration.x, im.linear_acceleration.y, im.linear_acceleration.z = (float(x) for x in f)
+        im.angular_velocity.x, im.angular_velocity.y, im.angular_velocity.z = (float(x) for x in w)
+        self.imu_pub.publish(im)
+        r = range_t()
+        r.header.stamp = c.clock
+        r.header.frame_id = "rangefinder"
+        r.radiation_type = range_t.INFRARED
+        r.min_range, r.max_range = 0.2, 120.0
+        r.field_of_view = math.radians(0.2)
+        rng_m = self.world.range_truth()
+        r.range = float(rng_m) if math.isfinite(rng_m) else math.inf
+        self.range_pub.publish(r)
+
+
+def main(args: list[str] | None = None) -> int:
+    from speer_launcher.common.node_main import run_node
+
+    return run_node(SimWorldNode, args)

@@ -1,0 +1,165 @@
+"""The simulated world's ground truth during a mission (pure core behind sim_world_node).
+
+Takes actuator events (elevation, preload, wheel speeds, loading attitude, release, ignition) and
+answers truth queries at any sim time: the bot's state, its true IMU signals, the rangefinder's ray.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from speer_launcher.flight_dynamics.plan import LauncherParams
+from speer_sim import scenario
+from speer_sim.flight import FlightConfig, FlightResult, fly
+from speer_sim.imu_model import ImuTruth
+from speer_sim.raycast import boresight, cast_one
+from speer_sim.rigid_body import BodyState, quat_exp, quat_mul
+from speer_sim.spin_transfer import body_rates
+from speer_sim.spring_launch import SpringParams, launch
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class BotTruth:
+    t_s: float
+    phase: str  # loaded | flying | landed
+    p: FloatArray
+    v: FloatArray
+    q: FloatArray  # scalar first
+    w_b: FloatArray
+
+
+class SimWorld:
+    def __init__(self, sc: scenario.Scenario, seed: int = 0, launcher: LauncherParams | None = None) -> None:
+        self.sc = sc
+        self.lp = launcher or LauncherParams()
+        self.rng = np.random.default_rng(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self.elevation_rad = math.radians(45.0)
+        self.compression_m = 0.0
+        self.wheels = (0.0, 0.0)
+        self.q_load = np.array([1.0, 0.0, 0.0, 0.0])
+        self.release_t: float | None = None
+        self.ignite_t: float | None = None
+        self._flight: FlightResult | None = None
+        self._state0: BodyState | None = None
+        self._imu: ImuTruth | None = None
+
+    # --- actuator events ---------------------------------------------------------------------
+    def set_elevation(self, rad: float) -> None:
+        self.elevation_rad = float(rad)
+
+    def set_preload(self, m: float) -> None:
+        if not 0.0 <= m <= self.lp.max_compression_m:
+            raise ValueError(f"preload {m} m outside [0, {self.lp.max_compression_m}]")
+        self.compression_m = float(m)
+
+    def set_wheels(self, w0: float, w1: float) -> None:
+        self.wheels = (float(w0), float(w1))
+
+    def load_attitude(self, q_wxyz: FloatArray) -> None:
+        q = np.asarray(q_wxyz, dtype=float)
+        self.q_load = q / np.linalg.norm(q)
+
+    def release(self, t_now: float) -> None:
+        """Latch opens at t_now: the stroke runs (noisy efficiency), the bot leaves the tube."""
+        if self.release_t is not None:
+            return
+        nz = self.sc.noise
+        eta = self.lp.spring_efficiency * (1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel))
+        sp = SpringParams(self.lp.spring_constant_npm, self.lp.spring_mass_kg, self.lp.plate_mass_kg)
+        st = launch(
+            sp,
+            np.array([self.compression_m]),
+            np.array([eta]),
+            self.elevation_rad,
+            1.0,
+            self.sc.gravity_mps2,
+            record_pulse=True,
+        )
+        slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2)
+        w_b = body_rates(self.wheels[0], self.wheels[1], slips[0], slips[1], 0.04, self.lp.wheel_radius_m)
+        th = self.elevation_rad
+        v0 = float(st.speed_mps[0])
+        self.stroke_s = float(st.stroke_time_s[0])
+        self.release_t = t_now + self.stroke_s  # separation instant (flight t = 0)
+        q0 = quat_mul(self.q_load[None, :], quat_exp(w_b * self.stroke_s))
+        self._state0 = BodyState(
+            np.zeros((1, 3)), np.array([[v0 * math.cos(th), 0.0, v0 * math.sin(th)]]), q0, w_b, np.ones(1)
+        )
+        self._pulse = (st.pulse_t_s, st.pulse_accel_mps2[0])
+        self._fly(None)
+
+    def ignite(self, t_now: float) -> None:
+        if self.release_t is None or self.ignite_t is not None:
+            return
+        self.ignite_t = t_now
+        self._fly(t_now - self.release_t)
+
+    def _fly(self, ignition_s: float | None) -> None:
+        assert self._state0 is not None
+        curve = self.sc.motor if ignition_s is not None else None
+        t_i = max(ignition_s or 0.0, 0.0)
+        self._flight = fly(
+            self._state0,
+            np.array([t_i]),
+            curve,
+            self.sc.gravity_mps2,
+            self.sc.terrain(),
+            FlightConfig(record=True, coast_step_s=0.01, burn_step_s=0.005),
+        )
+        self._imu = ImuTruth(
+            self._state0.q[0],
+            self._state0.w_b[0],
+            self.elevation_rad,
+            self._pulse[0],
+            self._pulse[1],
+            self.stroke_s,
+            curve,
+            t_i,
+            1.0,
+            float(self._flight.t_s[0]),
+            self.sc.gravity_mps2,
+            np.zeros(3),
+        )
+
+    # --- truth queries -----------------------------------------------------------------------
+    def bot(self, t_now: float) -> BotTruth:
+        if self.release_t is None or self._flight is None or t_now < self.release_t:
+            w = body_rates(self.wheels[0], self.wheels[1], 0.0, 0.0, 0.04, self.lp.wheel_radius_m)[0]
+            return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), self.q_load.copy(), w)
+        tf = t_now - self.release_t
+        fr = self._flight
+        if tf >= fr.t_s[0]:
+            return BotTruth(t_now, "landed", fr.p[0].copy(), np.zeros(3), fr.q[0].copy(), np.zeros(3))
+        assert fr.trajectory is not None
+        run = fr.trajectory.run(0)
+        k = int(np.clip(np.searchsorted(run["t"], tf) - 1, 0, run["t"].size - 2))
+        t0, t1 = run["t"][k], run["t"][k + 1]
+        u = (tf - t0) / max(t1 - t0, 1e-12)
+        p = (1 - u) * run["p"][k] + u * run["p"][k + 1]
+        v = (1 - u) * run["v"][k] + u * run["v"][k + 1]
+        assert self._state0 is not None
+        q = quat_mul(self._state0.q, quat_exp(self._state0.w_b * tf))[0]
+        return BotTruth(t_now, "flying", p, v, q, self._state0.w_b[0].copy())
+
+    def imu(self, t_now: float) -> tuple[FloatArray, FloatArray]:
+        if self._imu is None or self.release_t is None:
+            b = self.bot(t_now)
+            up = np.array([0.0, 0.0, self.sc.gravity_mps2])
+            from speer_sim.rigid_body import quat_conj, quat_rotate
+
+            return quat_rotate(quat_conj(b.q[None, :]), up[None, :])[0], b.w_b
+        f, w = self._imu.sample(np.array([t_now - self.release_t]))
+        return f[0], w[0]
+
+    def range_truth(self, azimuth_rad: float = 0.0) -> float:
+        o = np.array(self.sc.launcher_pose.rangefinder_offset_m)
+        return cast_one(self.sc.terrain(), o, boresight(self.elevation_rad, azimuth_rad))

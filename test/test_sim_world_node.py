@@ -1,0 +1,61 @@
+"""sim_world through real ROS topics: /clock advances, events launch the bot, truth flows."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pytest
+
+
+def test_sim_world_node_clock_events_truth(ros_context: Any, executor: Any, make_node: Any, spin_until: Any) -> None:
+    from geometry_msgs.msg import PoseStamped
+    from rclpy.parameter import Parameter
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, Range
+    from speer_msgs.msg import ActuatorEvent
+    from std_msgs.msg import String
+
+    from speer_sim.nodes.sim_world_node import SimWorldNode
+
+    node = SimWorldNode(
+        context=ros_context,
+        parameter_overrides=[Parameter("time_scale", value=20.0), Parameter("tick_hz", value=200.0)],
+    )
+    executor.add_node(node)
+    peer = make_node("sim_world_peer")
+    got: dict[str, list[Any]] = {"clock": [], "pose": [], "phase": [], "imu": [], "range": []}
+    peer.create_subscription(Clock, "/clock", got["clock"].append, 10)
+    peer.create_subscription(PoseStamped, "sim/bot_pose", got["pose"].append, 50)
+    peer.create_subscription(String, "sim/bot_phase", got["phase"].append, 50)
+    peer.create_subscription(Imu, "sim/imu_truth", got["imu"].append, 50)
+    peer.create_subscription(Range, "sim/range_truth", got["range"].append, 10)
+    pub = peer.create_publisher(ActuatorEvent, "sim/actuator_events", 10)
+    spin_until(lambda: len(got["clock"]) > 3 and len(got["range"]) > 0, what="clock and range")
+
+    def send(event: int, value: list[float]) -> None:
+        m = ActuatorEvent(event=event, value=value)
+        pub.publish(m)
+
+    spin_until(lambda: pub.get_subscription_count() > 0, what="event subscription")
+    send(ActuatorEvent.EVENT_SET_ELEVATION, [math.radians(45.0)])
+    send(ActuatorEvent.EVENT_SET_PRELOAD, [0.05])
+    send(ActuatorEvent.EVENT_SET_WHEELS, [9.0, 3.0])
+    spin_until(
+        lambda: node.world.compression_m == pytest.approx(0.05) and node.world.wheels == (9.0, 3.0),
+        what="events applied",
+    )
+    send(ActuatorEvent.EVENT_RELEASE, [])
+    spin_until(lambda: any(p.data == "flying" for p in got["phase"]), what="bot flying")
+    spin_until(lambda: got["pose"][-1].pose.position.x > 0.5, what="bot moving toward the pit")
+    # free fall: zero specific force while flying (after the stroke)
+    spin_until(
+        lambda: any(
+            abs(i.linear_acceleration.z) < 1e-9 and abs(i.linear_acceleration.x) < 1e-9 for i in got["imu"][-5:]
+        ),
+        what="free fall on the IMU truth",
+    )
+    spin_until(lambda: got["phase"][-1].data == "landed", timeout_s=20.0, what="landing")
+    spin_until(lambda: got["pose"][-1].pose.position.z < -35.0, what="pose on the pit floor")
+    c0, c1 = got["clock"][0].clock, got["clock"][-1].clock
+    assert (c1.sec + c1.nanosec * 1e-9) - (c0.sec + c0.nanosec * 1e-9) > 5.0  # sim time ran fast
