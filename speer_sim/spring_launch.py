@@ -42,8 +42,8 @@ def launch(
     params: SpringParams,
     compression_m: FloatArray,
     efficiency: FloatArray,
-    launch_angle_rad: FloatArray,
-    bot_mass_kg: FloatArray,
+    launch_angle_rad: FloatArray | float,
+    bot_mass_kg: FloatArray | float,
     gravity_mps2: float,
     record_pulse: bool = False,
 ) -> LaunchResult:

@@ -3,7 +3,8 @@
 Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Publishes `/clock`
 (rosgraph_msgs/Clock, sim time advancing `time_scale` x faster than wall time), `sim/bot_pose`
 (geometry_msgs/PoseStamped, launch frame), `sim/bot_twist` (geometry_msgs/TwistStamped: linear in the
-launch frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed), `sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
+launch frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed),
+`sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
 `sim/range_truth` (sensor_msgs/Range along the launcher boresight). Sim backends add their own noise.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 from rclpy.node import Node
 
 from speer_launcher.common.errors import StartupError
@@ -64,7 +66,7 @@ class SimWorldNode(Node):
             elif msg.event == e.EVENT_SET_WHEELS:
                 self.world.set_wheels(v[0], v[1])
             elif msg.event == e.EVENT_LOAD_ATTITUDE:
-                self.world.load_attitude([v[3], v[0], v[1], v[2]])
+                self.world.load_attitude(np.array([v[3], v[0], v[1], v[2]]))
             elif msg.event == e.EVENT_RELEASE:
                 self.world.release(t)
             elif msg.event == e.EVENT_IGNITE:
