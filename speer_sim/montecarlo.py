@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
+import re
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -329,7 +330,7 @@ def _stats(b: FlownBatch) -> dict[str, Any]:
         if p is None:
             reasons["input error"] = reasons.get("input error", 0) + 1
         elif not p.feasible:
-            key = p.reason.split(":")[0][:60]
+            key = re.sub(r"\d+(\.\d+)?", "#", p.reason.split(";")[0])[:80]
             reasons[key] = reasons.get(key, 0) + 1
     return {
         "runs": n,
