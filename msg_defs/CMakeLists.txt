@@ -24,6 +24,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveLaunch.srv"
   "srv/UploadPlan.srv"
   "srv/ArmBot.srv"
+  "srv/RayCast.srv"
   "action/Preload.action"
   "action/SpinUp.action"
   "action/LaunchBot.action"

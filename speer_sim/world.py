@@ -160,6 +160,10 @@ class SimWorld:
         f, w = self._imu.sample(np.array([t_now - self.release_t]))
         return f[0], w[0]
 
+    def cast(self, origin: FloatArray, direction: FloatArray, max_range_m: float) -> float:
+        """Range along a unit ray to the terrain (inf when nothing is hit within max_range_m)."""
+        return cast_one(self.sc.terrain(), origin, direction, max_range_m)
+
     def range_truth(self, azimuth_rad: float = 0.0) -> float:
         o = np.array(self.sc.launcher_pose.rangefinder_offset_m)
         return cast_one(self.sc.terrain(), o, boresight(self.elevation_rad, azimuth_rad))

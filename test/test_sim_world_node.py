@@ -59,3 +59,33 @@ def test_sim_world_node_clock_events_truth(ros_context: Any, executor: Any, make
     spin_until(lambda: got["pose"][-1].pose.position.z < -35.0, what="pose on the pit floor")
     c0, c1 = got["clock"][0].clock, got["clock"][-1].clock
     assert (c1.sec + c1.nanosec * 1e-9) - (c0.sec + c0.nanosec * 1e-9) > 5.0  # sim time ran fast
+
+
+def test_sim_world_serves_ray_casts(ros_context: Any, executor: Any, make_node: Any, spin_until: Any) -> None:
+    from speer_msgs.srv import RayCast
+
+    from speer_sim.nodes.sim_world_node import SimWorldNode
+
+    node = SimWorldNode(context=ros_context)
+    executor.add_node(node)
+    peer = make_node("ray_cast_peer")
+    client = peer.create_client(RayCast, "sim/ray_cast")
+    spin_until(lambda: client.service_is_ready(), what="sim/ray_cast service")
+    x, y, z_floor = node.world.sc.target_point()
+
+    def call(origin: tuple[float, float, float], direction: tuple[float, float, float]) -> Any:
+        req = RayCast.Request()
+        req.origin.x, req.origin.y, req.origin.z = origin
+        req.direction.x, req.direction.y, req.direction.z = direction
+        future = client.call_async(req)
+        spin_until(future.done, what="ray cast answer")
+        return future.result()
+
+    down = call((x, y, z_floor + 10.0), (0.0, 0.0, -3.0))  # unnormalised on purpose
+    assert down.hit
+    assert down.range_m == pytest.approx(10.0, abs=0.05)
+    assert down.point.z == pytest.approx(z_floor, abs=0.05)
+    up = call((x, y, z_floor + 10.0), (0.0, 0.0, 1.0))
+    assert not up.hit and math.isinf(up.range_m)
+    bad = call((x, y, z_floor + 10.0), (0.0, 0.0, 0.0))
+    assert not bad.hit

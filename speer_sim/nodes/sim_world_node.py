@@ -5,7 +5,8 @@ Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Publishes `/clock`
 (geometry_msgs/PoseStamped, launch frame), `sim/bot_twist` (geometry_msgs/TwistStamped: linear in the
 launch frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed),
 `sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
-`sim/range_truth` (sensor_msgs/Range along the launcher boresight). Sim backends add their own noise.
+`sim/range_truth` (sensor_msgs/Range along the launcher boresight). Serves `sim/ray_cast`
+(speer_msgs/RayCast: any ray into the terrain, for sensor backends). Sim backends add their own noise.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from speer_launcher.common.errors import StartupError
 from speer_launcher.common.params import ParamSpec, declare
 from speer_sim import scenario
 from speer_sim.world import SimWorld
+
+RAY_CAST_DEFAULT_MAX_M = 500.0
 
 PARAMS = (
     ParamSpec("scenario", "test_pit_40m", "scenario name in config/scenarios or a YAML path", read_only=True),
@@ -36,6 +39,7 @@ class SimWorldNode(Node):
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, Range
         from speer_msgs.msg import ActuatorEvent
+        from speer_msgs.srv import RayCast
         from std_msgs.msg import String
 
         self.params = declare(self, PARAMS)
@@ -53,6 +57,7 @@ class SimWorldNode(Node):
         self.imu_pub = self.create_publisher(Imu, "sim/imu_truth", 10)
         self.range_pub = self.create_publisher(Range, "sim/range_truth", 10)
         self.create_subscription(ActuatorEvent, "sim/actuator_events", self.on_event, 10)
+        self.create_service(RayCast, "sim/ray_cast", self.on_ray_cast)
         self._msgs = (Clock, PoseStamped, TwistStamped, String, Imu, Range)
         self.timer = self.create_timer(1.0 / float(self.params["tick_hz"]), self.tick)
 
@@ -77,6 +82,20 @@ class SimWorldNode(Node):
                 self.get_logger().warning(f"unknown actuator event {msg.event}", throttle_duration_sec=5.0)
         except (IndexError, ValueError) as exc:
             self.get_logger().error(f"rejected actuator event {msg.event}: {exc}", throttle_duration_sec=1.0)
+
+    def on_ray_cast(self, request: Any, response: Any) -> Any:
+        """Truth range along any ray; a zero direction is answered as no hit, never raised."""
+        o = np.array([request.origin.x, request.origin.y, request.origin.z], dtype=float)
+        d = np.array([request.direction.x, request.direction.y, request.direction.z], dtype=float)
+        norm = float(np.linalg.norm(d))
+        max_range = request.max_range_m if request.max_range_m > 0.0 else RAY_CAST_DEFAULT_MAX_M
+        rng_m = self.world.cast(o, d / norm, max_range) if norm > 0.0 and np.all(np.isfinite(o)) else math.inf
+        response.hit = math.isfinite(rng_m)
+        response.range_m = float(rng_m)
+        if response.hit:
+            hit = o + d / norm * rng_m
+            response.point.x, response.point.y, response.point.z = (float(x) for x in hit)
+        return response
 
     def tick(self) -> None:
         clock_t, pose_t, twist_t, string_t, imu_t, range_t = self._msgs
