@@ -120,7 +120,7 @@ def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
 _W: dict[str, Any] = {}
 
 
-def _init_worker(scenario_source: str, model: str) -> None:
+def _init_worker(scenario_source: str, model: str, launcher: LauncherParams | None = None) -> None:
     from speer_launcher.flight_dynamics.motor import load_motor
     from speer_launcher.flight_dynamics.solver import SolverConfig
 
@@ -128,7 +128,7 @@ def _init_worker(scenario_source: str, model: str) -> None:
     _W["sc"] = sc
     _W["motor"] = load_motor(sc.motor_name)
     _W["config"] = SolverConfig(model=model)
-    _W["launcher"] = launcher_params()
+    _W["launcher"] = launcher if launcher is not None else launcher_params()
 
 
 def _solve_chunk(args: tuple[FloatArray, FloatArray, float | None]) -> list[LaunchSolution | None]:
@@ -160,15 +160,22 @@ def _solve_chunk(args: tuple[FloatArray, FloatArray, float | None]) -> list[Laun
 
 
 def plan_all(
-    sc: scenario.Scenario, ranges: FloatArray, elevs: FloatArray, model: str, angle: float | None, workers: int
+    sc: scenario.Scenario,
+    ranges: FloatArray,
+    elevs: FloatArray,
+    model: str,
+    angle: float | None,
+    workers: int,
+    launcher: LauncherParams | None = None,
 ) -> list[LaunchSolution | None]:
+    """Solve every run's measurement; launcher = the solver's launcher model (default the config)."""
     n = ranges.size
     if workers <= 1 or n < 64:
-        _init_worker(sc.source, model)
+        _init_worker(sc.source, model, launcher)
         return _solve_chunk((ranges, elevs, angle))
     chunks = np.array_split(np.arange(n), workers * 4)
     ctx = mp.get_context("fork")
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(sc.source, model)) as pool:
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(sc.source, model, launcher)) as pool:
         parts = pool.map(_solve_chunk, [(ranges[c], elevs[c], angle) for c in chunks])
     return [p for part in parts for p in part]
 

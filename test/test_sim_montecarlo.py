@@ -11,8 +11,11 @@ import numpy as np
 import pytest
 
 from speer_launcher.cli import main
+from speer_launcher.flight_dynamics import spring
+from speer_launcher.flight_dynamics.plan import BotParams, LauncherParams
 from speer_sim import montecarlo as mc
 from speer_sim import scenario
+from speer_sim.spring_launch import SpringParams, launch
 
 
 def _quiet(n: int) -> mc.Draws:
@@ -27,13 +30,48 @@ def nominal() -> tuple[scenario.Scenario, list]:  # type: ignore[type-arg]
     return sc, mc.plan_all(sc, r, el, "finite", None, 1)
 
 
+def _bench_calibrated(sc: scenario.Scenario, lp: LauncherParams, theta: float) -> LauncherParams:
+    """The solver's eta as the design calibrates it: its energy balance fit to bench strokes (here
+    the simulator's spring chain, which loses a little more to the spring's own vibration)."""
+    xs = np.linspace(0.03, 0.08, 6)
+    sp = SpringParams(lp.spring_constant_npm, lp.spring_mass_kg, lp.plate_mass_kg)
+    v = launch(sp, xs, np.full(xs.size, lp.spring_efficiency), theta, 1.0, sc.gravity_mps2).speed_mps
+    eta = spring.fit_spring_efficiency(xs, v, theta, sc.gravity_mps2, BotParams(), lp)
+    return replace(lp, spring_efficiency=eta)
+
+
 def test_noiseless_plan_lands_softly(nominal) -> None:  # type: ignore[no-untyped-def]
+    """Solver eta = the simulated launcher's eta, uncalibrated. The stroke is then 0.2 per mille
+    (0.7 mm/s) slower than the energy balance, the bot 4 mm low late in the burn, and a plan that
+    comes to rest at the floor is a knife edge: it touches ~85 ms before burn-out, while the side
+    thrust still swings the velocity out of plane (0.36-0.40 m/s; 0.6 m/s at 2 mm/s slow)."""
     sc, plans = nominal
     assert plans[0].feasible
     b = mc.fly_plans(sc, plans, _quiet(1), mc.launcher_params())
-    assert b.touchdown_speed_mps[0] < 1.0
-    assert b.landing_error_m[0] < 0.5
-    assert b.launch_speed_mps[0] == pytest.approx(plans[0].launch_speed_mps, rel=2e-3)
+    assert b.launch_speed_mps[0] == pytest.approx(plans[0].launch_speed_mps, rel=3e-4)
+    assert b.touchdown_speed_mps[0] < 0.5
+    assert b.landing_error_m[0] < 0.05
+
+
+def test_noiseless_calibrated_plan_lands_as_predicted() -> None:
+    """With eta bench-calibrated, the noiseless flight is the plan: first contact after burn-out,
+    free fall from the rest height (plus the terrain's mm under the sphere), nothing out of plane."""
+    sc = scenario.load("test_pit_40m")
+    r, el = mc.measure(sc, _quiet(1))
+    angle = mc.nominal_angle(sc)
+    assert angle is not None
+    lp = mc.launcher_params()
+    plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=_bench_calibrated(sc, lp, angle))
+    p = plans[0]
+    assert p is not None and p.feasible, p
+    b = mc.fly_plans(sc, plans, _quiet(1), lp)
+    assert b.launch_speed_mps[0] == pytest.approx(p.launch_speed_mps, rel=3e-5)
+    assert b.result.t_s[0] > p.ignition_time_s + p.burn_time_s
+    assert abs(b.result.v[0, 1]) < 0.01  # out of plane: was -0.31 m/s before contact was planned
+    assert abs(b.result.v[0, 0]) < 0.01
+    assert b.touchdown_speed_mps[0] == pytest.approx(p.predicted_touchdown_speed_mps, abs=0.05)
+    assert b.touchdown_speed_mps[0] < 0.1
+    assert b.landing_error_m[0] < 0.02
 
 
 @pytest.mark.parametrize(

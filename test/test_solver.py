@@ -89,6 +89,20 @@ def test_40m_finite_plan_is_consistent_and_replays_soft():
     assert imp.impulse_required_ns < sol.impulse_required_ns
 
 
+@pytest.mark.parametrize("depth", [3.0, 40.0])
+def test_first_contact_is_after_burn_out(depth):
+    """The D12's tail-off drops below the bot's weight, so a path at rest at burn end dips lower
+    before it. Aimed at the floor, the bot used to touch ~50 ms early with the side thrust's last
+    swing unfinished (0.1 m/s out of plane at 40 m, 0.67 m/s at 3 m): the rest height clears it."""
+    sol = solve_lip_depth(5.0, depth, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    assert sol.feasible, sol.reason
+    assert 0.0 < sol.extras["rest_height_m"] < 0.003
+    speed, v, _p = replay(sol, D12, 0.04, dt=5e-4)
+    assert abs(v[1]) < 1e-3 and abs(v[0]) < 1e-3  # free fall after burn-out: vertical only
+    assert speed == pytest.approx(math.sqrt(2.0 * 1.62 * sol.extras["rest_height_m"]), abs=0.005)
+    assert speed == pytest.approx(sol.predicted_touchdown_speed_mps, abs=0.005)
+
+
 def test_cone_phase_puts_residual_in_plane():
     sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
     naive = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
@@ -117,7 +131,8 @@ def test_refusals_name_the_limit():
     slow = LauncherParams(wheel_max_speed_radps=6.0)
     ws = solve(LaunchSite(17.0, -40.0), geo, D12, gravity_mps2=1.62, angle_rad=DEG45, launcher=slow)
     assert not ws.feasible and "wheel servo limit" in ws.reason
-    shallow = solve_lip_depth(5.0, 3.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
+    strict = SolverConfig(max_touchdown_speed_mps=0.05)
+    shallow = solve_lip_depth(5.0, 3.0, D12, gravity_mps2=1.62, angle_rad=DEG45, config=strict)
     assert not shallow.feasible and "touchdown speed" in shallow.reason
     lip = solve(LaunchSite(5.5, -10.0), geo, D12, gravity_mps2=1.62, angle_rad=math.radians(15))
     assert not lip.feasible and "lip collision" in lip.reason

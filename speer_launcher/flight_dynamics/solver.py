@@ -2,11 +2,19 @@
 
 Models (SolverConfig.model):
 - `finite`: the real curve burns for its burn time with mass flow and gravity (burn.py). The plan
-  brings the bot's centre to rest one bot radius above the site exactly when the burn ends. The
-  unknowns are v0, the ignition time t_i, the axis angle beta and the cone angle phi; the spin rate
-  is picked first (least side impulse within the wheel-servo limit) and the cone phase alpha0 is set
-  so that the curve's residual side impulse ends up in the launch plane (y velocity nulled at burn
-  end), where the choice of beta and phi absorbs it instead of leaving it as touchdown speed.
+  brings the bot's centre to rest at a rest height above floor contact (one bot radius above the
+  site) exactly when the burn ends; the bot then falls the rest height freely. The unknowns are v0,
+  the ignition time t_i, the axis angle beta and the cone angle phi; the spin rate is picked first
+  (least side impulse within the wheel-servo limit) and the cone phase alpha0 is set so that the
+  curve's residual side impulse ends up in the launch plane (y velocity nulled at burn end), where
+  the choice of beta and phi absorbs it instead of leaving it as touchdown speed.
+  Contact is planned, not assumed: the D12's tail-off drops below the bot's weight, so a path that
+  is at rest at burn end was rising just before and dips below its end height earlier in the burn.
+  Aimed at the floor itself it would touch down ~50 ms before burn end, with the side thrust's last
+  swing not yet done (an out-of-plane velocity the phase only nulls at burn end). The rest height is
+  therefore raised by that dip (plus burn_floor_clearance_m) so first contact is the free fall after
+  burn-out; SolverConfig.stop_height_m adds a deliberate hover margin on top. The launch speed is the
+  one the *commanded* stepper target gives (whole microsteps), and t_i is re-solved for it.
 - `impulsive`: the whole impulse at floor contact; net delta-v from the rocket equation,
   cos(phi) = |v_impact| / (c ln(m0 / (m0 - m_p))).
 - `paper`: the paper's idealisation: impulsive, ideal spring x = v0 sqrt(m / k), point mass (no
@@ -22,6 +30,7 @@ malformed input raises InputError.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -64,6 +73,8 @@ class SolverConfig:
     max_iterations: int = 50
     motor_dir: str = str(MOTOR_DIR)
     recommend_motor: bool = True
+    stop_height_m: float = 0.0  # finite: rest at burn end this high above floor contact, then free fall
+    burn_floor_clearance_m: float = 1.0e-4  # finite: the burn's lowest point stays this far above the floor
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
@@ -75,6 +86,8 @@ class SolverConfig:
         require_finite("angle_step_deg", self.angle_step_deg, positive=True)
         require_finite("min_turns_per_burn", self.min_turns_per_burn, non_negative=True)
         require_finite("max_touchdown_speed_mps", self.max_touchdown_speed_mps, positive=True)
+        require_finite("stop_height_m", self.stop_height_m, non_negative=True)
+        require_finite("burn_floor_clearance_m", self.burn_floor_clearance_m, non_negative=True)
 
 
 @dataclass(frozen=True)
@@ -86,6 +99,7 @@ class _Context:
     bot: BotParams
     launcher: LauncherParams
     config: SolverConfig
+    rest_height_m: float = 0.0  # finite: burn-end rest point above floor contact
 
     @property
     def radius(self) -> float:
@@ -93,8 +107,13 @@ class _Context:
 
     @property
     def target_z(self) -> float:
-        """Height of the bot's centre at rest on the site."""
+        """Height of the bot's centre at rest on the site (floor contact)."""
         return self.site.z_m + self.radius
+
+    @property
+    def aim_z(self) -> float:
+        """Height of the bot's centre at burn end (finite model)."""
+        return self.target_z + self.rest_height_m
 
 
 @dataclass
@@ -108,6 +127,7 @@ class _Burn:
     phase: float
     omega: float
     scale: float = 1.0
+    sigma: int = 1  # which of the two in-plane phasings of the side impulse
 
 
 # ---------------------------------------------------------------- validation
@@ -328,8 +348,8 @@ def _finite_residual(
     sp = math.sin(phi) * side2
     px = x + vx * tb + a2 * ca - sp * sa
     pz = z + vz * tb + a2 * sa + sp * ca - 0.5 * g * tb * tb
-    miss = np.array([px - ctx.site.x_m, pz - ctx.target_z])
-    return miss, _Burn(v0, ti, beta, phi, phase, omega, s)
+    miss = np.array([px - ctx.site.x_m, pz - ctx.aim_z])
+    return miss, _Burn(v0, ti, beta, phi, phase, omega, s, sigma)
 
 
 def _newton(
@@ -364,7 +384,8 @@ def _newton(
     return b, err
 
 
-def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
+def _finite_burn(ctx: _Context, th: float, recommend: bool) -> tuple[BurnTables, _Burn, float, float, list[str], bool]:
+    """(tables, burn, omega, impulse needed, problems, coned) of the plan aimed at ctx.aim_z."""
     g = ctx.g
     tables = burn_tables(ctx.motor, ctx.bot.mass_kg)
     tb = tables.burn_time_s
@@ -421,7 +442,66 @@ def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
         omega = best.omega
         problems.extend(spin_problems)
     assert best is not None
-    return _assemble_finite(ctx, th, tables, best, omega, need, problems)
+    return tables, best, omega, need, problems, burn_s.scale <= 1.0 and best is not burn_s
+
+
+def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
+    """Plan, then raise the rest height until the burn's path clears the floor (see module doc)."""
+    c = replace(ctx, rest_height_m=ctx.config.stop_height_m)
+    tables, best, omega, need, problems, coned = _finite_burn(c, th, recommend)
+    if coned:
+        spin = tables.spin(omega)
+        ends = (spin.c_end, spin.c2_end)
+        for _ in range(4):
+            best = _commanded_stroke(c, th, tables, best, omega)
+            pos = _trajectory(c, th, tables, best, omega)["pos"]
+            dip = c.target_z + c.config.burn_floor_clearance_m - float(pos[:-1, 2].min())
+            if dip <= 1e-6:
+                break
+            c = replace(c, rest_height_m=c.rest_height_m + dip)
+            b, err = _newton(
+                functools.partial(_finite_residual, c, th, tables, ends, best.sigma),
+                best.v0,
+                best.t_ign,
+                c.config.tolerance_m,
+                c.config.max_iterations,
+            )
+            if err > 1e-4:
+                break
+            b.omega = omega
+            best = b
+    return _assemble_finite(c, th, tables, best, omega, need, problems)
+
+
+def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, omega: float) -> _Burn:
+    """The burn re-aimed for the launch speed of the whole-microstep stepper target.
+
+    v0 is fixed by the rounded stroke; t_i is re-solved for the burn-end height (the x miss left,
+    a few mm, is reported as burn_end_miss_m)."""
+    la = ctx.launcher
+    x = spring.compression_for_speed(b.v0, th, ctx.g, ctx.bot, la)
+    x_cmd = round(x * la.stepper_microsteps_per_m) / la.stepper_microsteps_per_m
+    v_cmd = spring.speed_for_compression(x_cmd, th, ctx.g, ctx.bot, la)
+    spin = tables.spin(omega)
+    ends = (spin.c_end, spin.c2_end)
+
+    def miss_z(ti: float) -> tuple[float, _Burn]:
+        r, nb = _finite_residual(ctx, th, tables, ends, b.sigma, v_cmd, ti)
+        return float(r[1]), nb
+
+    ti = b.t_ign
+    r, out = miss_z(ti)
+    for _ in range(ctx.config.max_iterations):
+        if abs(r) < ctx.config.tolerance_m:
+            break
+        h = 1e-6 * max(1.0, ti)
+        slope = (miss_z(ti + h)[0] - r) / h
+        if slope == 0.0 or not math.isfinite(slope):
+            break
+        ti -= r / slope
+        r, out = miss_z(ti)
+    out.omega = omega
+    return out if abs(r) < 1e-4 else b
 
 
 def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool) -> str:
@@ -538,7 +618,9 @@ def _assemble_finite(
     extras.update(
         side_velocity_mps=float(math.sin(b.phi) * abs(tables.spin(omega).c_end)) if omega else 0.0,
         lateral_offset_m=float(pos[-1, 1]),
-        burn_end_miss_m=float(math.hypot(pos[-1, 0] - ctx.site.x_m, pos[-1, 2] - ctx.target_z)),
+        burn_end_miss_m=float(math.hypot(pos[-1, 0] - ctx.site.x_m, pos[-1, 2] - ctx.aim_z)),
+        rest_height_m=ctx.rest_height_m,
+        stop_height_m=ctx.config.stop_height_m,
     )
     sol = replace(sol, side_impulse_ratio=float(side), extras=extras)
     reasons = problems + _limit_problems(ctx, sol)
@@ -688,7 +770,8 @@ def _limit_problems(ctx: _Context, sol: LaunchSolution) -> list[str]:
         out.append(
             f"touchdown speed {sol.predicted_touchdown_speed_mps:.2f} m/s "
             f"> limit {cfg.max_touchdown_speed_mps:.2f} m/s (side impulse at cone angle "
-            f"{math.degrees(sol.cone_angle_rad):.1f} deg, ratio {sol.side_impulse_ratio:.3f})"
+            f"{math.degrees(sol.cone_angle_rad):.1f} deg, ratio {sol.side_impulse_ratio:.3f}; "
+            f"rest height {sol.extras.get('rest_height_m', 0.0) * 100:.1f} cm)"
         )
     if sol.ignition_time_s < 0.0:
         out.append(

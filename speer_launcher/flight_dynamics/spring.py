@@ -1,9 +1,10 @@
 """Spring launch: compression for a launch speed.
 
-Energy balance along the stroke (DESIGN "Spring"):
-    eta k x^2 / 2 = (m + m_plate + m_spring / 3) v0^2 / 2 + (m + m_plate) g x sin(theta),
+Energy balance along the stroke (DESIGN "Spring", plus the spring's own weight):
+    eta k x^2 / 2 = (m + m_plate + m_spring / 3) v0^2 / 2 + (m + m_plate + m_spring / 2) g x sin(theta),
 solved for x. The plate moves with the bot, a third of the spring's mass moves on average, the
-stroke climbs against gravity, and eta (fit from bench launches) lumps the losses. The paper's
+stroke climbs against gravity (the spring's centre of mass rises x / 2 of the stroke; DESIGN's
+formula leaves that out, 0.3 mm/s at 40 m), and eta (fit from bench launches) lumps the losses. The paper's
 ideal x = v0 sqrt(m / k) is kept for the `paper` model only.
 """
 
@@ -17,10 +18,15 @@ import numpy as np
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams
 
 
+def _lifted_mass(bot: BotParams, launcher: LauncherParams) -> float:
+    """Mass whose rise over the stroke equals that of the moving parts: bot, plate, half the spring."""
+    return bot.mass_kg + launcher.plate_mass_kg + 0.5 * launcher.spring_mass_kg
+
+
 def compression_for_speed(v0: float, theta_rad: float, g: float, bot: BotParams, launcher: LauncherParams) -> float:
     """Spring compression (m) that releases the bot at v0 (positive root of the energy balance)."""
     a = 0.5 * launcher.spring_efficiency * launcher.spring_constant_npm
-    b = (bot.mass_kg + launcher.plate_mass_kg) * g * math.sin(theta_rad)
+    b = _lifted_mass(bot, launcher) * g * math.sin(theta_rad)
     c = 0.5 * (bot.mass_kg + launcher.plate_mass_kg + launcher.spring_mass_kg / 3.0) * v0 * v0
     return (b + math.sqrt(b * b + 4.0 * a * c)) / (2.0 * a)
 
@@ -29,7 +35,7 @@ def speed_for_compression(x_m: float, theta_rad: float, g: float, bot: BotParams
     """Inverse of compression_for_speed (0 if the stroke cannot lift the bot)."""
     m_eff = bot.mass_kg + launcher.plate_mass_kg + launcher.spring_mass_kg / 3.0
     work = 0.5 * launcher.spring_efficiency * launcher.spring_constant_npm * x_m * x_m
-    work -= (bot.mass_kg + launcher.plate_mass_kg) * g * x_m * math.sin(theta_rad)
+    work -= _lifted_mass(bot, launcher) * g * x_m * math.sin(theta_rad)
     return math.sqrt(max(0.0, 2.0 * work / m_eff))
 
 
@@ -56,7 +62,7 @@ def fit_spring_efficiency(
         raise InputError("fit_spring_efficiency needs equal-length finite samples")
     m_eff = bot.mass_kg + launcher.plate_mass_kg + launcher.spring_mass_kg / 3.0
     u = 0.5 * launcher.spring_constant_npm * x * x
-    e = 0.5 * m_eff * v * v + (bot.mass_kg + launcher.plate_mass_kg) * g * x * math.sin(theta_rad)
+    e = 0.5 * m_eff * v * v + _lifted_mass(bot, launcher) * g * x * math.sin(theta_rad)
     if float(np.dot(u, u)) <= 0.0:
         raise InputError("fit_spring_efficiency needs non-zero compressions")
     return float(np.dot(u, e) / np.dot(u, u))
