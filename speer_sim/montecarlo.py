@@ -12,13 +12,14 @@ import math
 import multiprocessing as mp
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
+from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import baseline, scenario
 from speer_sim.flight import FlightConfig, FlightResult, fly
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
@@ -120,14 +121,15 @@ def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
 _W: dict[str, Any] = {}
 
 
-def _init_worker(scenario_source: str, model: str, launcher: LauncherParams | None = None) -> None:
+def _init_worker(
+    scenario_source: str, model: str, launcher: LauncherParams | None = None, config: SolverConfig | None = None
+) -> None:
     from speer_launcher.flight_dynamics.motor import load_motor
-    from speer_launcher.flight_dynamics.solver import SolverConfig
 
     sc = scenario.load(scenario_source)
     _W["sc"] = sc
     _W["motor"] = load_motor(sc.motor_name)
-    _W["config"] = SolverConfig(model=model)
+    _W["config"] = replace(config, model=model) if config is not None else SolverConfig(model=model)
     _W["launcher"] = launcher if launcher is not None else launcher_params()
 
 
@@ -167,15 +169,17 @@ def plan_all(
     angle: float | None,
     workers: int,
     launcher: LauncherParams | None = None,
+    config: SolverConfig | None = None,
 ) -> list[LaunchSolution | None]:
-    """Solve every run's measurement; launcher = the solver's launcher model (default the config)."""
+    """Solve every run's measurement. launcher: the solver's launcher model (default the config
+    file); config: solver options (its model is replaced by `model`)."""
     n = ranges.size
     if workers <= 1 or n < 64:
-        _init_worker(sc.source, model, launcher)
+        _init_worker(sc.source, model, launcher, config)
         return _solve_chunk((ranges, elevs, angle))
     chunks = np.array_split(np.arange(n), workers * 4)
     ctx = mp.get_context("fork")
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(sc.source, model, launcher)) as pool:
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(sc.source, model, launcher, config)) as pool:
         parts = pool.map(_solve_chunk, [(ranges[c], elevs[c], angle) for c in chunks])
     return [p for part in parts for p in part]
 

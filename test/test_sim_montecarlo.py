@@ -13,8 +13,11 @@ import pytest
 from speer_launcher.cli import main
 from speer_launcher.flight_dynamics import spring
 from speer_launcher.flight_dynamics.plan import BotParams, LauncherParams
+from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import montecarlo as mc
 from speer_sim import scenario
+from speer_sim.rigid_body import quat_rotate
+from speer_sim.spin_transfer import body_rates, loading_attitude
 from speer_sim.spring_launch import SpringParams, launch
 
 
@@ -53,15 +56,22 @@ def test_noiseless_plan_lands_softly(nominal) -> None:  # type: ignore[no-untype
     assert b.landing_error_m[0] < 0.05
 
 
-def test_noiseless_calibrated_plan_lands_as_predicted() -> None:
-    """With eta bench-calibrated, the noiseless flight is the plan: first contact after burn-out,
-    free fall from the rest height (plus the terrain's mm under the sphere), nothing out of plane."""
+@pytest.fixture(scope="module")
+def calibrated() -> tuple[scenario.Scenario, np.ndarray, np.ndarray, float, LauncherParams, LauncherParams]:
+    """(scenario, range, elevation, nominal angle, launcher as flown, launcher as the solver knows it)."""
     sc = scenario.load("test_pit_40m")
     r, el = mc.measure(sc, _quiet(1))
     angle = mc.nominal_angle(sc)
     assert angle is not None
     lp = mc.launcher_params()
-    plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=_bench_calibrated(sc, lp, angle))
+    return sc, r, el, angle, lp, _bench_calibrated(sc, lp, angle)
+
+
+def test_noiseless_calibrated_plan_lands_as_predicted(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """With eta bench-calibrated, the noiseless flight is the plan: first contact after burn-out,
+    free fall from the rest height (plus the terrain's mm under the sphere), nothing out of plane."""
+    sc, r, el, angle, lp, cal = calibrated
+    plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=cal)
     p = plans[0]
     assert p is not None and p.feasible, p
     b = mc.fly_plans(sc, plans, _quiet(1), lp)
@@ -72,6 +82,39 @@ def test_noiseless_calibrated_plan_lands_as_predicted() -> None:
     assert b.touchdown_speed_mps[0] == pytest.approx(p.predicted_touchdown_speed_mps, abs=0.05)
     assert b.touchdown_speed_mps[0] < 0.1
     assert b.landing_error_m[0] < 0.02
+
+
+def test_negative_spin_plan_flies_reversed_and_lands_as_softly(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """spin_direction=-1 reverses both wheels; the sim takes the spin from the wheels alone. The
+    flight is then the +1 flight mirrored in the launch plane, so the floor is made smooth: on the
+    rough one the mirrored contact point, 9 mm away, is 1.7 mm higher, which with a 0.4 mm rest
+    height is an early contact (0.13 m/s) -- the rest height's knife edge, not the spin sense."""
+    sc0, _r, _el, angle, lp, cal = calibrated
+    sc = replace(sc0, terrain_spec=replace(sc0.terrain_spec, roughness_m=0.0))
+    r, el = mc.measure(sc, _quiet(1))
+    flown = {}
+    for direction in (1, -1):
+        plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=cal, config=SolverConfig(spin_direction=direction))
+        p = plans[0]
+        assert p is not None and p.feasible, p
+        assert np.sign(p.spin_rate_radps) == direction
+        assert np.all(np.sign(p.wheel_speeds_radps) == direction)
+        q0 = loading_attitude(
+            p.thrust_axis_rad,
+            p.cone_angle_rad,
+            p.cone_phase_rad,
+            p.spin_rate_radps,
+            p.ignition_time_s,
+            p.wheel_speeds_radps,
+        )
+        w_i = quat_rotate(q0, body_rates(*p.wheel_speeds_radps)[0])
+        a = np.array([math.cos(p.thrust_axis_rad), 0.0, math.sin(p.thrust_axis_rad)])
+        assert float(w_i @ a) == pytest.approx(p.spin_rate_radps, rel=1e-9)  # spin along a, signed
+        b = mc.fly_plans(sc, plans, _quiet(1), lp)
+        assert abs(b.result.v[0, 1]) < 0.01
+        flown[direction] = float(b.touchdown_speed_mps[0])
+    assert flown[-1] < 0.1
+    assert flown[-1] == pytest.approx(flown[1], abs=0.01)
 
 
 @pytest.mark.parametrize(

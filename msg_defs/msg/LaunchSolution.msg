@@ -22,7 +22,9 @@ float64 spin_rate_radps          # rad/s, signed spin about a (right-handed)
 float64 cone_phase_rad           # rad, cone phase alpha at ignition: thrust direction is
                                  # cos(phi) a + sin(phi) (cos(alpha) p + sin(alpha) a x p),
                                  # p = a turned 90 deg in the launch plane from +x toward +z
-float64[2] wheel_speeds_radps    # rad/s, spin wheel 0 (about b_z) and wheel 1 (precession)
+float64[2] wheel_speeds_radps    # rad/s, spin wheel 0 (about b_z) and wheel 1 (precession);
+                                 # signed: both carry the sign of spin_rate_radps, and +w drives
+                                 # a right-handed body rate +w r_w / r_b about +b_z (0), +b_y (1)
 float64 ignition_time_s          # s after release
 float64 burn_time_s              # s, motor burn duration
 float64 predicted_touchdown_speed_mps  # m/s, solver-predicted speed at floor contact

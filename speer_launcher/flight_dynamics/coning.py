@@ -8,7 +8,12 @@ every beta. The bot spins at omega (signed, right-handed about a) and its thrust
 
     d(t) = cos(phi) a + sin(phi) (cos(alpha0 + omega t) p + sin(alpha0 + omega t) a x p),
 
-alpha0 = the cone phase at ignition. Over whole turns of a flat curve the sideways part cancels;
+alpha0 = the cone phase at ignition. Wheel speeds carry the sign of omega: w0 = omega cos(phi) r_b / r_w
+drives the bot about its body +b_z (the thrust axis), w1 = omega sin(phi) r_b / r_w about body +b_y,
+a wheel turning at +w giving a right-handed body rate +w r_w / r_b; the loader rolls the bot so that
+b_y lies along the part of a perpendicular to b_z. A negative spin is both wheels reversed, never a
+positive pair with a sign kept elsewhere: the bot's spin comes from the wheels alone.
+Over whole turns of a flat curve the sideways part cancels;
 the real D12 spike makes sin(phi) * |S(omega)| / J survive, S(omega) = int T(t) exp(i omega t) dt.
 """
 
@@ -90,6 +95,6 @@ def spin_cap(wheel_max_radps: float, wheel_radius_m: float, bot_radius_m: float,
 
 
 def wheel_speeds(spin_radps: float, cone_rad: float, wheel_radius_m: float, bot_radius_m: float) -> tuple[float, float]:
-    """(w0, w1): w0 = |omega| cos(phi) r_b / r_w spins about a, w1 = |omega| sin(phi) r_b / r_w."""
-    k = abs(spin_radps) * bot_radius_m / wheel_radius_m
+    """Signed (w0, w1) = omega (cos(phi), sin(phi)) r_b / r_w: both reverse with the spin (module doc)."""
+    k = spin_radps * bot_radius_m / wheel_radius_m
     return k * math.cos(cone_rad), k * math.sin(cone_rad)

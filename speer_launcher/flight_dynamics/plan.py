@@ -145,7 +145,7 @@ class LaunchSolution:
     cone_angle_rad: float
     spin_rate_radps: float  # signed, right-handed about the mean-thrust axis a
     cone_phase_rad: float  # alpha at ignition (see issue 3 for the convention)
-    wheel_speeds_radps: tuple[float, float]
+    wheel_speeds_radps: tuple[float, float]  # signed like spin_rate_radps (see coning.py)
     ignition_time_s: float  # after launch (release)
     burn_time_s: float
     predicted_touchdown_speed_mps: float

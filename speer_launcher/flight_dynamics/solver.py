@@ -301,7 +301,7 @@ def _pick_spin(ctx: _Context, phi: float) -> tuple[float, list[str]]:
     lo = _spin_floor(ctx)
     problems: list[str] = []
     if lo > cap:
-        w0, w1 = coning.wheel_speeds(lo, phi, ctx.launcher.wheel_radius_m, ctx.bot.radius_m)
+        w0, w1 = (abs(w) for w in coning.wheel_speeds(lo, phi, ctx.launcher.wheel_radius_m, ctx.bot.radius_m))
         problems.append(
             f"wheel servo limit: {ctx.config.min_turns_per_burn:g} turn(s) per {ctx.motor.burn_time_s:.2f} s burn "
             f"needs |omega| >= {lo:.2f} rad/s, wheels {w0:.2f}/{w1:.2f} rad/s > limit "
