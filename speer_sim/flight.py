@@ -69,6 +69,19 @@ class FlightResult:
     def speed_mps(self) -> FloatArray:
         return np.linalg.norm(self.v, axis=-1)
 
+    @classmethod
+    def unflown(cls, n: int) -> FlightResult:
+        """N runs that have not flown (yet): no touchdown, NaN times and masses, identity attitude."""
+        return cls(
+            np.zeros(n, bool),
+            np.full(n, np.nan),
+            np.zeros((n, 3)),
+            np.zeros((n, 3)),
+            np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+            np.full(n, np.nan),
+            np.full(n, np.nan),
+        )
+
 
 def burn_grid(curve: ThrustCurve, step_s: float) -> FloatArray:
     """Times since ignition covering the burn, including every curve knot."""

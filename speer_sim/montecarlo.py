@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from speer_launcher.flight_dynamics.config_files import load_launcher
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import baseline, scenario
@@ -84,22 +85,8 @@ class MonteCarloResult:
 
 
 def launcher_params() -> LauncherParams:
-    path = scenario.REPO / "config" / "launcher.yaml"
-    if path.exists():
-        import yaml
-
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-        if isinstance(data, dict):
-            # accept a flat mapping or a ROS-style {node: {ros__parameters: {...}}}
-            for v in data.values():
-                if isinstance(v, dict) and "ros__parameters" in v:
-                    data = v["ros__parameters"]
-                    break
-            known = set(LauncherParams.__dataclass_fields__)
-            vals = {k: v for k, v in data.items() if k in known}
-            if vals:
-                return LauncherParams.from_mapping(vals)
-    return LauncherParams()
+    """The launcher as config/launcher.yaml describes it (strict: unknown keys are refused)."""
+    return load_launcher()
 
 
 def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
@@ -196,6 +183,12 @@ def nominal_angle(sc: scenario.Scenario, model: str = "finite") -> float | None:
 # --- flying -----------------------------------------------------------------------------------
 
 
+def plan_loading_attitude(p: LaunchSolution) -> FloatArray:
+    """The attitude the loader gives the bot for this plan's commands (spin_transfer.py)."""
+    cone = (p.thrust_axis_rad, p.cone_angle_rad, p.cone_phase_rad)
+    return loading_attitude(*cone, p.spin_rate_radps, p.ignition_time_s, p.wheel_speeds_radps)
+
+
 def fly_plans(
     sc: scenario.Scenario,
     plans: list[LaunchSolution | None],
@@ -212,18 +205,8 @@ def fly_plans(
     err = np.full(n, np.nan)
     axis_err = np.full(n, np.nan)
     v0s = np.full(n, np.nan)
-    empty = np.zeros((n, 3))
-    result = FlightResult(
-        np.zeros(n, bool),
-        np.full(n, np.nan),
-        empty.copy(),
-        empty.copy(),
-        np.tile([1.0, 0, 0, 0], (n, 1)),
-        np.full(n, np.nan),
-        np.full(n, np.nan),
-    )
     if m == 0:
-        return FlownBatch(plans, feasible, result, speed, err, axis_err, v0s)
+        return FlownBatch(plans, feasible, FlightResult.unflown(n), speed, err, axis_err, v0s)
     ps: list[LaunchSolution] = [p for p in (plans[i] for i in idx) if p is not None]
     theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]
     steps = np.array([float(p.stepper_target_microsteps) for p in ps])
@@ -237,19 +220,7 @@ def fly_plans(
     v0 = stroke.speed_mps
     az = sc.launcher_pose.azimuth_rad
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
-    q0 = np.array(
-        [
-            loading_attitude(
-                p.thrust_axis_rad,
-                p.cone_angle_rad,
-                p.cone_phase_rad,
-                p.spin_rate_radps,
-                p.ignition_time_s,
-                p.wheel_speeds_radps,
-            )
-            for p in ps
-        ]
-    )
+    q0 = np.array([plan_loading_attitude(p) for p in ps])
     w = np.array([p.wheel_speeds_radps for p in ps])
     w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], BotParams().radius_m, lp.wheel_radius_m)
     # loading roll error about the thrust axis, then the spin during the release-timing error
@@ -270,15 +241,7 @@ def fly_plans(
     cosang = np.sum(w_i * a, axis=-1) / np.maximum(np.linalg.norm(w_i, axis=-1), 1e-12)
     axis_err[idx] = np.arccos(np.clip(np.abs(cosang), -1.0, 1.0))
     v0s[idx] = v0
-    full = FlightResult(
-        np.zeros(n, bool),
-        np.full(n, np.nan),
-        empty.copy(),
-        empty.copy(),
-        np.tile([1.0, 0, 0, 0], (n, 1)),
-        np.full(n, np.nan),
-        np.full(n, np.nan),
-    )
+    full = FlightResult.unflown(n)
     full.touched[idx] = res.touched
     full.t_s[idx] = res.t_s
     full.p[idx] = res.p

@@ -17,7 +17,7 @@ import yaml
 from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
 from speer_sim.noise import NoiseError, NoiseModel
 from speer_sim.terrain import Terrain, TerrainSpec
-from speer_sim.thrust import MotorFileError, ThrustCurve, find_motor, load_eng
+from speer_sim.thrust import ThrustCurve, find_motor, load_eng
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIR = REPO / "config" / "scenarios"
@@ -181,7 +181,7 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
             curve = load_eng(p)
         else:
             curve = find_motor(motor_name, motor_dir)
-    except MotorFileError as exc:
+    except InputError as exc:  # a malformed or missing motor file (MotorFileError is one)
         raise ScenarioError(src, "motor", str(exc)) from exc
     geo = _section(src, data, "geometry")
     _check_keys(src, geo, "geometry", set(GEOMETRY_FIELDS))

@@ -1,24 +1,24 @@
 """A solid motor's thrust curve sampled for integration, with propellant mass flow.
 
-The RASP `.eng` file is data; this module reads it with its own strict reader (or takes points from
-any parser) and integrates thrust and mass with its own code. Mass flow follows the usual RASP
-convention: propellant is consumed in proportion to the impulse delivered so far.
+The RASP `.eng` file is data, not a formula: it is read by the launcher's strict parser
+(speer_launcher.flight_dynamics.motor), and this module integrates thrust and mass with its own code.
+Mass flow follows the usual RASP convention: propellant is consumed in proportion to the impulse
+delivered so far.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from speer_launcher.flight_dynamics import motor as _motor
+from speer_launcher.flight_dynamics.motor import Motor, MotorFileError
+
 FloatArray = NDArray[np.float64]
-
-
-class MotorFileError(ValueError):
-    """A motor file does not parse: message names the file, the line and the reason."""
+__all__ = ["MotorFileError", "ThrustCurve", "d12", "find_motor", "from_motor", "load_eng", "parse_eng"]
 
 
 @dataclass(frozen=True)
@@ -76,109 +76,31 @@ class ThrustCurve:
         return self.times_s.copy()
 
 
+def from_motor(motor: Motor) -> ThrustCurve:
+    """The sampled curve of a parsed motor (its points include the implied (0 s, 0 N) start)."""
+    return ThrustCurve(
+        name=motor.name,
+        times_s=np.asarray(motor.times_s, dtype=float),
+        thrust_n=np.asarray(motor.thrusts_n, dtype=float),
+        propellant_kg=motor.propellant_mass_kg,
+        total_kg=motor.total_mass_kg,
+    )
+
+
 def parse_eng(text: str, source: str = "<string>") -> ThrustCurve:
-    """Strict RASP reader: `;` comments, one 7-field header, then `time thrust` lines."""
-    header: list[str] | None = None
-    pts: list[tuple[float, float]] = []
-    for lineno, raw in enumerate(text.splitlines(), start=1):
-        line = raw.split(";", 1)[0].strip()
-        if not line:
-            continue
-        fields = line.split()
-        if header is None:
-            if len(fields) != 7:
-                raise MotorFileError(f"{source}:{lineno}: header needs 7 fields, got {len(fields)}")
-            header = fields
-            continue
-        if len(fields) != 2:
-            raise MotorFileError(f"{source}:{lineno}: data line needs 'time thrust', got {line!r}")
-        try:
-            tt, ff = float(fields[0]), float(fields[1])
-        except ValueError as exc:
-            raise MotorFileError(f"{source}:{lineno}: not a number: {line!r}") from exc
-        if not (math.isfinite(tt) and math.isfinite(ff)) or tt < 0 or ff < 0:
-            raise MotorFileError(f"{source}:{lineno}: time and thrust must be finite and >= 0")
-        if pts and tt <= pts[-1][0]:
-            raise MotorFileError(f"{source}:{lineno}: times must increase ({tt} after {pts[-1][0]})")
-        pts.append((tt, ff))
-    if header is None:
-        raise MotorFileError(f"{source}: no header line")
-    if len(pts) < 2:
-        raise MotorFileError(f"{source}: needs at least 2 thrust points")
-    if pts[-1][1] != 0.0:
-        raise MotorFileError(f"{source}: last point must have zero thrust (burn-out)")
-    try:
-        prop, total = float(header[4]), float(header[5])
-    except ValueError as exc:
-        raise MotorFileError(f"{source}: header masses are not numbers: {header[4:6]}") from exc
-    if not 0.0 < prop <= total:
-        raise MotorFileError(f"{source}: propellant mass {prop} must be in (0, total {total}]")
-    if pts[0][0] == 0.0:
-        pts = pts[1:] if pts[0][1] == 0.0 else pts
-    t = np.array([0.0] + [p[0] for p in pts if p[0] > 0.0])
-    f = np.array([0.0] + [p[1] for p in pts if p[0] > 0.0])
-    return ThrustCurve(name=header[0], times_s=t, thrust_n=f, propellant_kg=prop, total_kg=total)
+    """RASP `.eng` text through the launcher's strict reader (errors name the line and the reason)."""
+    return from_motor(_motor.parse_eng(text, source))
 
 
 def load_eng(path: str | Path) -> ThrustCurve:
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise MotorFileError(f"{p}: cannot read motor file: {exc.strerror}") from exc
-    return parse_eng(text, source=str(p))
+    return from_motor(_motor.read_eng(path))
 
 
-# The Estes D12 curve as printed in HARDWARE.md (NAR RASP data); used by tests and as a fallback
-# when config/motors is not present.
-D12_ENG = """; Estes D12 (HARDWARE.md)
-D12 24 70 0-3-5-7 0.0211 0.0426 Estes
-0.049 2.569
-0.116 9.369
-0.184 17.275
-0.237 24.258
-0.282 29.73
-0.297 27.01
-0.311 22.589
-0.322 17.99
-0.348 14.126
-0.386 12.099
-0.442 10.808
-0.546 9.876
-0.718 9.306
-0.879 9.105
-1.066 8.901
-1.257 8.698
-1.436 8.31
-1.59 8.294
-1.612 4.613
-1.65 0.0
-"""
+def find_motor(name_or_path: str, motors_dir: str | Path = _motor.MOTOR_DIR) -> ThrustCurve:
+    """`D12` / `Estes_D12` (file stem or header name) in motors_dir, or a path to a .eng file."""
+    return from_motor(_motor.load_motor(name_or_path, motors_dir))
 
 
 def d12() -> ThrustCurve:
-    return parse_eng(D12_ENG, source="D12 (built-in)")
-
-
-def find_motor(name_or_path: str, motors_dir: str | Path) -> ThrustCurve:
-    """Resolve `D12` / `Estes_D12` / a path to a curve: file name stem or header name match."""
-    p = Path(name_or_path)
-    if p.suffix == ".eng" or p.exists():
-        return load_eng(p)
-    d = Path(motors_dir)
-    files = sorted(d.glob("*.eng")) if d.is_dir() else []
-    key = name_or_path.lower()
-    for f in files:
-        stem = f.stem.lower()
-        if stem == key or stem.endswith("_" + key):
-            return load_eng(f)
-    for f in files:
-        try:
-            c = load_eng(f)
-        except MotorFileError:
-            continue
-        if c.name.lower() == key:
-            return c
-    if key == "d12":
-        return d12()
-    raise MotorFileError(f"motor {name_or_path!r} not found in {d} ({len(files)} .eng files)")
+    """The Estes D12 of config/motors (HARDWARE.md's NAR RASP data); used by tests."""
+    return find_motor("D12")

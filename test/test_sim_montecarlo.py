@@ -17,7 +17,7 @@ from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import montecarlo as mc
 from speer_sim import scenario
 from speer_sim.rigid_body import quat_rotate
-from speer_sim.spin_transfer import body_rates, loading_attitude
+from speer_sim.spin_transfer import body_rates
 from speer_sim.spring_launch import SpringParams, launch
 
 
@@ -99,14 +99,7 @@ def test_negative_spin_plan_flies_reversed_and_lands_as_softly(calibrated) -> No
         assert p is not None and p.feasible, p
         assert np.sign(p.spin_rate_radps) == direction
         assert np.all(np.sign(p.wheel_speeds_radps) == direction)
-        q0 = loading_attitude(
-            p.thrust_axis_rad,
-            p.cone_angle_rad,
-            p.cone_phase_rad,
-            p.spin_rate_radps,
-            p.ignition_time_s,
-            p.wheel_speeds_radps,
-        )
+        q0 = mc.plan_loading_attitude(p)
         w_i = quat_rotate(q0, body_rates(*p.wheel_speeds_radps)[0])
         a = np.array([math.cos(p.thrust_axis_rad), 0.0, math.sin(p.thrust_axis_rad)])
         assert float(w_i @ a) == pytest.approx(p.spin_rate_radps, rel=1e-9)  # spin along a, signed

@@ -184,7 +184,7 @@ def read_eng(path: str | Path) -> Motor:
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise InputError(f"motor file not found: {p}") from None
+        raise InputError(f"cannot read motor file {p}: not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"motor file {p} unreadable: {exc}") from None
     return parse_eng(text, str(p))
