@@ -14,3 +14,5 @@ trajectory_solver:
     auto_min_lip_clearance_m: 0.5  # auto angle keeps this gap
     min_turns_per_burn: 1.0        # spin floor: |omega| >= 2 pi n / burn time
     spin_direction: 1              # +1 / -1: sign of the spin about the mean-thrust axis
+    max_touchdown_speed_mps: 0.5   # refuse plans predicted to land faster (m/s)
+    stop_height_m: 0.0             # finite: rest this high above floor contact at burn end, then free fall (m)

@@ -1,13 +1,23 @@
-"""`speer montecarlo --scenario NAME --runs N --seed S [--json] [--plot PATH]`."""
+"""`speer montecarlo --scenario NAME --runs N --seed S [--json] [--plot PATH]`.
+
+Trade studies: `--set KEY=VALUE` (repeatable) overrides a LauncherParams field of
+config/launcher.yaml for planning and flying alike (the launcher as built, e.g.
+`--set wheel_max_speed_radps=37.7` for wheels 3x faster); `--stop-height` and
+`--max-touchdown-speed` are solver options (SolverConfig)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from dataclasses import fields, replace
 from typing import Any
 
+from speer_launcher.flight_dynamics.plan import InputError, LauncherParams, require_finite
+from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import montecarlo, scenario
+
+LAUNCHER_KEYS = tuple(f.name for f in fields(LauncherParams))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +34,43 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-baseline", action="store_true", help="skip the paper-rule baseline")
     parser.add_argument("--json", action="store_true", help="print the JSON summary")
     parser.add_argument("--plot", default=None, help="write a PNG of the results here")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a launcher parameter for planning and flying (repeatable): " + ", ".join(LAUNCHER_KEYS),
+    )
+    parser.add_argument(
+        "--stop-height",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="solver: rest this high above floor contact at burn end, then free fall (m, default 0)",
+    )
+    parser.add_argument(
+        "--max-touchdown-speed",
+        type=float,
+        default=SolverConfig.max_touchdown_speed_mps,
+        metavar="MPS",
+        help=f"solver: refuse plans predicted to land faster (m/s, default {SolverConfig.max_touchdown_speed_mps:g})",
+    )
+
+
+def launcher_overrides(items: list[str]) -> dict[str, float]:
+    """{field: value} from KEY=VALUE strings; InputError names a bad item and the known keys."""
+    out: dict[str, float] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or key not in LAUNCHER_KEYS:
+            raise InputError(f"--set {item!r}: expected KEY=VALUE with KEY one of {', '.join(LAUNCHER_KEYS)}")
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(f"--set {key}: value must be a number, got {text.strip()!r}") from None
+        out[key] = require_finite(f"--set {key}", value)
+    return out
 
 
 def _fmt(d: dict[str, Any], indent: str = "") -> str:
@@ -45,6 +92,9 @@ def run(args: argparse.Namespace) -> int:
         print("speer montecarlo: --runs must be >= 1", file=sys.stderr)
         return 2
     try:
+        overrides = launcher_overrides(args.set)
+        launcher = replace(montecarlo.launcher_params(), **overrides)
+        solver = SolverConfig(stop_height_m=args.stop_height, max_touchdown_speed_mps=args.max_touchdown_speed)
         res = montecarlo.run(
             args.scenario,
             args.runs,
@@ -52,11 +102,15 @@ def run(args: argparse.Namespace) -> int:
             workers=max(args.workers, 1),
             with_baseline=not args.no_baseline,
             angle_mode="nominal" if args.angle == "nominal" else "per-run",
+            launcher=launcher,
+            solver=solver,
         )
-    except scenario.ScenarioError as exc:
+    except (scenario.ScenarioError, InputError) as exc:
         print(f"speer montecarlo: {exc}", file=sys.stderr)
         return 2
     summ = montecarlo.summary(res)
+    summ["launcher_overrides"] = overrides
+    summ["solver"] = {"stop_height_m": solver.stop_height_m, "max_touchdown_speed_mps": solver.max_touchdown_speed_mps}
     if args.plot:
         from speer_sim import plots
 

@@ -171,10 +171,15 @@ def plan_all(
     return [p for part in parts for p in part]
 
 
-def nominal_angle(sc: scenario.Scenario, model: str = "finite") -> float | None:
+def nominal_angle(
+    sc: scenario.Scenario,
+    model: str = "finite",
+    launcher: LauncherParams | None = None,
+    config: SolverConfig | None = None,
+) -> float | None:
     """The launcher's angle choice for the nominal site (auto), kept for the noisy re-plans."""
     x, _y, z = sc.target_point()
-    _init_worker(sc.source, model)
+    _init_worker(sc.source, model, launcher, config)
     sols = _solve_chunk((np.array([math.hypot(x, z)]), np.array([math.atan2(z, x)]), None))
     s = sols[0]
     return s.launch_angle_rad if s is not None and s.feasible else None
@@ -260,15 +265,19 @@ def run(
     with_baseline: bool = True,
     angle_mode: str = "nominal",
     cfg: FlightConfig | None = None,
+    launcher: LauncherParams | None = None,
+    solver: SolverConfig | None = None,
 ) -> MonteCarloResult:
+    """launcher: the launcher as built, for planning and flying alike (default config/launcher.yaml);
+    solver: solver options for both plans (each plan's model is set here)."""
     t0 = time.perf_counter()
     sc = scenario.load(scenario_name)
     rng = np.random.default_rng(seed)
     d = Draws.draw(sc, runs, rng)
     ranges, elevs = measure(sc, d)
-    lp = launcher_params()
+    lp = launcher if launcher is not None else launcher_params()
     notes: list[str] = []
-    angle = nominal_angle(sc) if angle_mode == "nominal" else None
+    angle = nominal_angle(sc, launcher=lp, config=solver) if angle_mode == "nominal" else None
     if angle_mode == "nominal":
         notes.append(
             "launch angle: auto choice for the nominal site, kept for every noisy re-plan"
@@ -276,11 +285,11 @@ def run(
             else "nominal site infeasible: each run plans its own angle"
         )
     ts = time.perf_counter()
-    plans = plan_all(sc, ranges, elevs, "finite", angle, workers)
+    plans = plan_all(sc, ranges, elevs, "finite", angle, workers, lp, solver)
     base_plans: list[LaunchSolution | None] = []
     if with_baseline:
         b_angle = angle if angle is not None else None
-        raw = plan_all(sc, ranges, elevs, "impulsive", b_angle, workers)
+        raw = plan_all(sc, ranges, elevs, "impulsive", b_angle, workers, lp, solver)
         base_plans = [baseline.realise(p) if p is not None else None for p in raw]
     t_solve = time.perf_counter() - ts
     tf = time.perf_counter()

@@ -1,6 +1,7 @@
 """`speer solve` / `speer envelope`: exit codes, JSON keys, one-line errors."""
 
 import json
+import math
 
 import pytest
 
@@ -66,6 +67,17 @@ def test_range_elevation_and_site_and_table(capsys):
     assert rc == 0 and out["feasible"]
 
 
+def test_stop_height_adds_the_free_fall(capsys):
+    base = ["--lip-distance", "5", "--depth", "40", "--angle", "45"]
+    rc, out = run_json(capsys, *base, "--stop-height", "0.2")
+    assert rc == 1 and "touchdown speed" in out["reason"] and "rest height 20.0 cm" in out["reason"]
+    rc, out = run_json(capsys, *base, "--stop-height", "0.2", "--max-touchdown-speed", "1.0")
+    assert rc == 0 and out["feasible"]
+    assert out["extras"]["stop_height_m"] == 0.2 and 0.2 <= out["extras"]["rest_height_m"] < 0.201
+    fall = math.sqrt(2.0 * 1.62 * out["extras"]["rest_height_m"])
+    assert out["predicted_touchdown_speed_mps"] == pytest.approx(fall, abs=1e-3)
+
+
 @pytest.mark.parametrize(
     ("argv", "word"),
     [
@@ -76,6 +88,7 @@ def test_range_elevation_and_site_and_table(capsys):
         (["--site", "17", "-40", "--motor", "nope"], "motor"),
         (["--site", "17", "-40", "--angle", "steep"], "--angle"),
         (["--range", "40"], "--elevation"),
+        (["--site", "17", "-40", "--stop-height", "-0.1"], "stop_height_m"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(capsys, argv, word):

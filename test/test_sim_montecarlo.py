@@ -144,6 +144,34 @@ def test_monte_carlo_is_reproducible_and_reports_everything() -> None:
     assert a["baseline"]["touchdown_speed_mps"]["p50"] > 0.0
 
 
+def test_launcher_overrides_reach_planning_and_flying() -> None:
+    lp = mc.launcher_params()
+    fast = replace(lp, wheel_max_speed_radps=3.0 * lp.wheel_max_speed_radps, spring_efficiency=0.85)
+    res = mc.run("test_pit_40m", 12, seed=3, workers=1, with_baseline=False, launcher=fast)
+    plans = [p for p in res.finite.plans if p is not None and p.feasible]
+    assert len(plans) == 12
+    cap = lp.wheel_max_speed_radps * lp.wheel_radius_m / 0.04
+    assert all(abs(p.spin_rate_radps) > 1.5 * cap for p in plans)  # planned for the faster wheels
+    planned = np.array([p.launch_speed_mps for p in plans])
+    # flown with eta 0.85 too (a 0.92 stroke would be ~4 % fast): only the 3 % efficiency noise is left
+    assert np.max(np.abs(res.finite.launch_speed_mps / planned - 1.0)) < 0.05
+    assert abs(float(np.median(res.finite.launch_speed_mps / planned)) - 1.0) < 0.01
+
+
+def test_cli_set_and_stop_height(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["montecarlo", "--scenario", "test_pit_40m", "--runs", "6", "--seed", "2", "--workers", "1", "--json"]
+    extra = ["--no-baseline", "--set", "wheel_max_speed_radps=37.7", "--stop-height", "0.1"]
+    assert main([*argv, *extra, "--max-touchdown-speed", "2"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["launcher_overrides"] == {"wheel_max_speed_radps": 37.7}
+    assert out["solver"]["stop_height_m"] == 0.1 and out["feasible_fraction"] == 1.0
+    assert main([*argv, "--set", "wheel_speed=3"]) == 2
+    assert "wheel_max_speed_radps" in capsys.readouterr().err
+    assert main([*argv, "--set", "spring_efficiency=fast"]) == 2
+    assert main([*argv, "--stop-height", "-1"]) == 2
+    assert "stop_height_m" in capsys.readouterr().err
+
+
 def test_paper_80m_is_infeasible_with_a_d12() -> None:
     s = mc.summary(mc.run("paper_80m", 8, seed=1, workers=1))
     assert s["landed_fraction"] == 0.0

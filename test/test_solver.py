@@ -103,6 +103,20 @@ def test_first_contact_is_after_burn_out(depth):
     assert speed == pytest.approx(sol.predicted_touchdown_speed_mps, abs=0.005)
 
 
+def test_stop_height_rests_above_the_floor_then_falls():
+    cfg = SolverConfig(stop_height_m=0.2, max_touchdown_speed_mps=1.0)
+    sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45, config=cfg)
+    assert sol.feasible, sol.reason
+    assert sol.extras["rest_height_m"] == pytest.approx(0.2)  # the burn's path clears the floor by itself
+    speed, v, p = replay(sol, D12, 0.04, dt=5e-4)
+    assert abs(v[0]) < 1e-3 and abs(v[1]) < 1e-3
+    assert speed == pytest.approx(math.sqrt(2.0 * 1.62 * 0.2), abs=0.005)
+    assert speed == pytest.approx(sol.predicted_touchdown_speed_mps, abs=0.005)
+    assert p[0] == pytest.approx(sol.site_x_m, abs=0.01)
+    with pytest.raises(InputError, match="stop_height_m"):
+        SolverConfig(stop_height_m=-0.01)
+
+
 def test_cone_phase_puts_residual_in_plane():
     sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
     naive = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)

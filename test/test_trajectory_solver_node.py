@@ -84,3 +84,7 @@ def test_parameter_set_is_validated(ros_context, executor):
     assert not bad[0].successful and "spin_direction" in bad[0].reason
     ok = node.set_parameters([Parameter("model", value="impulsive")])
     assert ok[0].successful and node.params["model"] == "impulsive"
+    low = node.set_parameters([Parameter("stop_height_m", value=-0.1)])
+    assert not low[0].successful and "stop_height_m" in low[0].reason
+    hover = node.set_parameters([Parameter("stop_height_m", value=0.2), Parameter("model", value="finite")])
+    assert all(r.successful for r in hover) and node.params["stop_height_m"] == 0.2

@@ -36,6 +36,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--far-wall", type=float, help=f"far wall distance (m, default lip + {DEFAULT_PIT_WIDTH_M:g})")
     parser.add_argument("--overhang", type=float, default=0.0, help="far wall overhang (m)")
     parser.add_argument("--scenario", help="scenario YAML: its geometry: section replaces the lip/far-wall flags")
+    parser.add_argument(
+        "--stop-height",
+        type=float,
+        default=0.0,
+        metavar="M",
+        help="finite model: rest this high above floor contact at burn end, then free fall (m, default 0)",
+    )
+    parser.add_argument(
+        "--max-touchdown-speed",
+        type=float,
+        default=SolverConfig.max_touchdown_speed_mps,
+        metavar="MPS",
+        help=f"refuse plans predicted to land faster (m/s, default {SolverConfig.max_touchdown_speed_mps:g})",
+    )
     add_common(parser)
 
 
@@ -117,6 +131,8 @@ def table(sol: LaunchSolution) -> str:
         "bot_mass_kg": "{:.3f}",
     }
     rows += [(k, f.format(j[k])) for k, f in fmt.items()]
+    if "rest_height_m" in sol.extras:  # finite model: burn-end rest point above floor contact
+        rows.append(("rest_height_m", f"{sol.extras['rest_height_m']:.4f}"))
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
@@ -125,7 +141,9 @@ def _solve(args: argparse.Namespace) -> LaunchSolution:
     motor = load_motor(args.motor)
     launcher = load_launcher(args.launcher_config)
     bot = load_bot(args.bot_config)
-    config = SolverConfig(model=args.model)
+    config = SolverConfig(
+        model=args.model, stop_height_m=args.stop_height, max_touchdown_speed_mps=args.max_touchdown_speed
+    )
     angle = parse_angle(args.angle)
     if args.depth is not None:
         return solve_lip_depth(

@@ -54,6 +54,13 @@ SPECS = (
     ParamSpec(
         "max_touchdown_speed_mps", 0.5, "refuse plans predicted to land faster, m/s", min_value=0.01, max_value=10.0
     ),
+    ParamSpec(
+        "stop_height_m",
+        0.0,
+        "finite model: rest this high above floor contact at burn end, then free fall, m",
+        min_value=0.0,
+        max_value=5.0,
+    ),
 )
 
 
@@ -145,6 +152,7 @@ class TrajectorySolverNode(Node):
             min_turns_per_burn=float(p["min_turns_per_burn"]),
             spin_direction=int(p["spin_direction"]),
             max_touchdown_speed_mps=float(p["max_touchdown_speed_mps"]),
+            stop_height_m=float(p["stop_height_m"]),
         )
         if math.isnan(angle_rad):
             angle_rad = math.radians(float(p["launch_angle_deg"])) if float(p["launch_angle_deg"]) >= 0 else math.nan
