@@ -202,3 +202,19 @@ def test_cli_json_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert out["runs"] == 30 and png.stat().st_size > 10000
     assert math.isfinite(out["touchdown_speed_mps"]["p95"])
     assert main(["montecarlo", "--scenario", "no_such_pit", "--runs", "3"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("item", "words"),
+    [
+        ("wheel_max_speed_radps=-3", "wheel_max_speed_radps must be > 0"),
+        ("spring_efficiency=1.5", "spring_efficiency must be within (0, 1]"),
+        ("max_launch_angle_rad=0.1", "launch angle range"),
+    ],
+)
+def test_cli_rejects_impossible_launcher_overrides_up_front(
+    item: str, words: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["montecarlo", "--scenario", "test_pit_40m", "--runs", "5", "--set", item]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]

@@ -116,6 +116,24 @@ class LauncherParams:
     max_launch_angle_rad: float = math.radians(80.0)
     max_cone_angle_rad: float = math.radians(75.0)
 
+    def __post_init__(self) -> None:
+        """Reject impossible mechanics here, so a config file, a CLI override and a node parameter
+        all fail the same way, naming the field."""
+        for name in ("spring_constant_npm", "max_compression_m", "max_spring_force_n", "stepper_microsteps_per_m",
+                     "wheel_radius_m", "wheel_max_speed_radps", "max_cone_angle_rad"):
+            require_finite(f"launcher {name}", getattr(self, name), positive=True)
+        for name in ("spring_mass_kg", "plate_mass_kg"):
+            require_finite(f"launcher {name}", getattr(self, name), non_negative=True)
+        eta = require_finite("launcher spring_efficiency", self.spring_efficiency, positive=True)
+        if eta > 1.0:
+            raise InputError(f"launcher spring_efficiency must be within (0, 1], got {eta}")
+        lo = require_finite("launcher min_launch_angle_rad", self.min_launch_angle_rad, positive=True)
+        hi = require_finite("launcher max_launch_angle_rad", self.max_launch_angle_rad, positive=True)
+        if not lo < hi < math.pi / 2:
+            raise InputError(f"launcher launch angle range must satisfy 0 < min < max < pi/2, got [{lo}, {hi}]")
+        if self.max_cone_angle_rad > math.pi / 2:
+            raise InputError(f"launcher max_cone_angle_rad must be <= pi/2, got {self.max_cone_angle_rad}")
+
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> LauncherParams:
         return cls(**{k: float(data[k]) for k in data})
