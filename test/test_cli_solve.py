@@ -53,6 +53,13 @@ def test_paper_model_numbers(capsys):
     assert out["spring_compression_m"] == pytest.approx(0.0449, abs=5e-5)
 
 
+def test_paper_model_defaults_to_the_papers_45_deg_case(capsys):
+    rc, out = run_json(capsys, "--lip-distance", "5", "--depth", "80", "--model", "paper", "--gravity", "1.625")
+    assert rc == 0 and out["launch_angle_deg"] == pytest.approx(45.0)
+    assert out["launch_speed_mps"] == pytest.approx(2.8504, abs=5e-5)
+    assert out["cone_angle_deg"] == pytest.approx(35.0, abs=0.1)
+
+
 def test_80m_infeasible_exits_1_with_reason(capsys):
     rc, out = run_json(capsys, "--lip-distance", "5", "--depth", "80", "--angle", "45")
     assert rc == 1 and not out["feasible"]

@@ -20,7 +20,9 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gravity", type=float, default=1.62, help="m/s^2 (default 1.62, the Moon)")
     parser.add_argument("--motor", default="D12", help="motor name in config/motors or a .eng path")
     parser.add_argument("--model", choices=MODELS, default="finite")
-    parser.add_argument("--angle", default="auto", help="launch angle in degrees, or auto")
+    parser.add_argument(
+        "--angle", default=None, help="launch angle in degrees, or auto (default: auto; 45 with --model paper)"
+    )
     parser.add_argument("--launcher-config", default=str(CONFIG_DIR / "launcher.yaml"))
     parser.add_argument("--bot-config", default=str(CONFIG_DIR / "bot.yaml"))
     parser.add_argument("--json", action="store_true", help="machine-readable output")
@@ -53,7 +55,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common(parser)
 
 
-def parse_angle(text: str) -> float | None:
+def parse_angle(text: str | None, model: str = "finite") -> float | None:
+    """Degrees -> radians; None for auto. The paper's idealisation is the paper's 45 deg case."""
+    if text is None:
+        text = "45" if model == "paper" else "auto"
     if str(text).strip().lower() == "auto":
         return None
     try:
@@ -144,7 +149,7 @@ def _solve(args: argparse.Namespace) -> LaunchSolution:
     config = SolverConfig(
         model=args.model, stop_height_m=args.stop_height, max_touchdown_speed_mps=args.max_touchdown_speed
     )
-    angle = parse_angle(args.angle)
+    angle = parse_angle(args.angle, args.model)
     if args.depth is not None:
         return solve_lip_depth(
             args.lip_distance,
