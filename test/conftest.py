@@ -1,13 +1,14 @@
 """Shared fixtures: every test gets its own rclpy Context on this run's own ROS domain.
 
-Isolation: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID derived from the pytest
-process id (0-101 only: higher ids collide with Linux ephemeral ports), set before any rclpy init
+Isolation: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of this run's own, locked
+in 1-100 (higher ids collide with Linux ephemeral ports), set before any rclpy init
 so subprocesses started by tests inherit them. Waits are bounded: `spin_until` fails the test
 with a message instead of hanging.
 """
 
 from __future__ import annotations
 
+import fcntl
 import os
 import sys
 import time
@@ -17,8 +18,27 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
+
+
+def _claim_domain_id() -> int:
+    """Lock the first free ROS domain in 1-100 for this pytest process (released at exit), so two
+    suites on one machine never share a domain."""
+    for k in range(100):
+        domain = 1 + (os.getpid() + k) % 100  # start at a pid-derived id: fewer clashes with unlocked users
+        fh = open(f"/tmp/speer-test-ros-domain-{domain}.lock", "w")  # noqa: SIM115 - held until exit
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.close()
+            continue
+        _DOMAIN_LOCKS.append(fh)
+        return domain
+    raise RuntimeError("no free ROS domain id in 1-100 for the test run")
+
+
+_DOMAIN_LOCKS: list[object] = []
 if "SPEER_TEST_DOMAIN_ID" not in os.environ:
-    os.environ["SPEER_TEST_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+    os.environ["SPEER_TEST_DOMAIN_ID"] = str(_claim_domain_id())
 os.environ["ROS_DOMAIN_ID"] = os.environ["SPEER_TEST_DOMAIN_ID"]
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)

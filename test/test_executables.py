@@ -52,9 +52,14 @@ def test_executable_resolves_and_runs(exe: str, executor: object, make_node: obj
             assert proc.returncode == 3, f"{exe} exited {proc.returncode}: {err}"
             assert len(lines) == 1 and lines[0].startswith(f"{exe}: not built yet: "), err
         else:
+            joined = set(watcher.get_node_names()) - before
             proc.send_signal(signal.SIGINT)
             proc.wait(timeout=15)
-            assert proc.returncode in (0, -signal.SIGINT), proc.stderr.read() if proc.stderr else ""
+            assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
+            # the nodes that joined were this process's: they leave the graph with it
+            spin_until(  # type: ignore[operator]
+                lambda: not (joined & set(watcher.get_node_names())), 15.0, f"{sorted(joined)} to leave the graph"
+            )
     finally:
         if proc.poll() is None:
             proc.kill()
