@@ -111,11 +111,9 @@ _W: dict[str, Any] = {}
 def _init_worker(
     scenario_source: str, model: str, launcher: LauncherParams | None = None, config: SolverConfig | None = None
 ) -> None:
-    from speer_launcher.flight_dynamics.motor import load_motor
-
     sc = scenario.load(scenario_source)
     _W["sc"] = sc
-    _W["motor"] = load_motor(sc.motor_name)
+    _W["motor"] = sc.motor_file  # the file the scenario resolved, so planner and world fly one motor
     _W["config"] = replace(config, model=model) if config is not None else SolverConfig(model=model)
     _W["launcher"] = launcher if launcher is not None else launcher_params()
 

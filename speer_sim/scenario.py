@@ -14,10 +14,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from speer_launcher.flight_dynamics import motor as _motor
+from speer_launcher.flight_dynamics.motor import Motor
 from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
 from speer_sim.noise import NoiseError, NoiseModel
 from speer_sim.terrain import Terrain, TerrainSpec
-from speer_sim.thrust import ThrustCurve, find_motor, load_eng
+from speer_sim.thrust import ThrustCurve, from_motor
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIR = REPO / "config" / "scenarios"
@@ -49,7 +51,8 @@ class Scenario:
     source: str
     gravity_mps2: float
     motor_name: str
-    motor: ThrustCurve
+    motor_file: Motor  # the .eng the scenario names, resolved and parsed once: the planner gets this
+    motor: ThrustCurve  # the same file sampled for the simulator's integration
     geometry: PitGeometry
     target_xy: tuple[float, float]
     terrain_spec: TerrainSpec
@@ -176,11 +179,10 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         raise ScenarioError(src, "motor", f"must be a motor name or .eng path, got {motor_name!r}")
     try:
         p = Path(motor_name)
-        if p.suffix == ".eng" and not p.is_absolute():
-            p = Path(src).parent / p
-            curve = load_eng(p)
-        else:
-            curve = find_motor(motor_name, motor_dir)
+        if p.suffix == ".eng" and not p.is_absolute():  # relative to the scenario's folder
+            motor_name = str(Path(src).parent / p)
+        motor_file = _motor.load_motor(motor_name, motor_dir)
+        curve = from_motor(motor_file)
     except InputError as exc:  # a malformed or missing motor file (MotorFileError is one)
         raise ScenarioError(src, "motor", str(exc)) from exc
     geo = _section(src, data, "geometry")
@@ -321,6 +323,7 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         source=src,
         gravity_mps2=g,
         motor_name=motor_name,
+        motor_file=motor_file,
         motor=curve,
         geometry=geometry,
         target_xy=(tx, ty),

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from speer_launcher.cli import main
 from speer_launcher.flight_dynamics import spring
@@ -218,3 +219,20 @@ def test_cli_rejects_impossible_launcher_overrides_up_front(
     assert main(["montecarlo", "--scenario", "test_pit_40m", "--runs", "5", "--set", item]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and words in err[0]
+
+
+def test_planner_and_world_fly_the_motor_the_scenario_resolved(tmp_path: Path) -> None:
+    """A relative .eng is resolved against the scenario's folder once; the planner gets that very
+    file, not whatever `load_motor` would find under the same name in config/motors."""
+    text = (scenario.MOTOR_DIR / "Estes_D12.eng").read_text()
+    lines = [ln.replace("D12 ", "D12LOCAL ", 1) if ln.startswith("D12 ") else ln for ln in text.splitlines()]
+    (tmp_path / "local.eng").write_text("\n".join(lines) + "\n")
+    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data["motor"] = "local.eng"
+    path = tmp_path / "local_pit.yaml"
+    path.write_text(yaml.safe_dump(data))
+    sc = scenario.load(str(path))
+    assert sc.motor.name == sc.motor_file.name == "D12LOCAL"
+    r, el = mc.measure(sc, _quiet(1))
+    plans = mc.plan_all(sc, r, el, "finite", None, 1)
+    assert plans[0] is not None and plans[0].motor == "D12LOCAL"
