@@ -3,17 +3,17 @@ preload stepper (trapezoidal motion to a microstep target)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 
 @dataclass
 class WheelServo:
-    """Parallax Feedback 360 under speed control: first-order lag, acceleration and speed limits."""
+    """Parallax Feedback 360 under speed control: first-order lag, acceleration and speed limits.
+    The speed limit is the real launcher's (truth.launcher.wheel_max_speed_radps)."""
 
+    max_speed_radps: float
     time_constant_s: float = 0.15
     max_accel_radps2: float = 60.0
-    max_speed_radps: float = 120.0 * 2.0 * math.pi / 60.0
     speed_radps: float = 0.0
     target_radps: float = 0.0
 

@@ -1,8 +1,8 @@
 """`speer montecarlo --scenario NAME --runs N --seed S [--json] [--plot PATH]`.
 
-Trade studies: `--set KEY=VALUE` (repeatable) overrides a LauncherParams field of
-config/launcher.yaml for planning and flying alike (the launcher as built, e.g.
-`--set wheel_max_speed_radps=37.7` for wheels 3x faster); `--stop-height` and
+Trade studies: `--set KEY=VALUE` (repeatable) overrides a LauncherParams field of the launcher as
+built, for the planner (config/launcher.yaml) and the world's truth (that file plus the scenario's
+`truth:` section) alike, e.g. `--set wheel_max_speed_radps=37.7` for wheels 3x faster; `--stop-height` and
 `--max-touchdown-speed` are solver options (SolverConfig)."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import fields, replace
+from dataclasses import fields
 from typing import Any
 
 from speer_launcher.flight_dynamics.plan import InputError, LauncherParams, require_finite
@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a launcher parameter for planning and flying (repeatable): " + ", ".join(LAUNCHER_KEYS),
+        help="override a launcher parameter of the planner and the true world alike (repeatable): "
+        + ", ".join(LAUNCHER_KEYS),
     )
     parser.add_argument(
         "--stop-height",
@@ -93,7 +94,6 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         overrides = launcher_overrides(args.set)
-        launcher = replace(montecarlo.launcher_params(), **overrides)
         solver = SolverConfig(stop_height_m=args.stop_height, max_touchdown_speed_mps=args.max_touchdown_speed)
         res = montecarlo.run(
             args.scenario,
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
             workers=max(args.workers, 1),
             with_baseline=not args.no_baseline,
             angle_mode="nominal" if args.angle == "nominal" else "per-run",
-            launcher=launcher,
+            hardware=overrides,
             solver=solver,
         )
     except (scenario.ScenarioError, InputError) as exc:

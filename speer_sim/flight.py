@@ -29,7 +29,6 @@ class FlightConfig:
     coast_step_s: float = 0.05
     burn_step_s: float = 0.01
     max_time_s: float = 60.0
-    bot_radius_m: float = 0.04
     record: bool = False  # keep every step's state (for sensor models and the node)
 
 
@@ -99,8 +98,11 @@ def fly(
     gravity_mps2: float,
     terrain: Terrain,
     config: FlightConfig | None = None,
+    *,
+    bot_radius_m: float,
 ) -> FlightResult:
-    """Integrate N runs from release (t = 0) to terrain contact."""
+    """Integrate N runs from release (t = 0) to terrain contact of the sphere of bot_radius_m (the
+    world's true bot, truth.Truth)."""
     cfg = config or FlightConfig()
     s = initial.copy()
     n = s.n
@@ -115,7 +117,7 @@ def fly(
     out_m = s.m.copy()
     out_t = np.full(n, np.nan)
     traj = Trajectory() if cfg.record else None
-    r = cfg.bot_radius_m
+    r = float(bot_radius_m)
 
     def thrust_fn_for(idx: IntArray):  # type: ignore[no-untyped-def]
         ti = t_ign[idx]

@@ -1,6 +1,11 @@
 """Plan-and-fly Monte Carlo: the launcher measures the site with noisy range and elevation, plans
 with the solver (finite model), and the bot flies that plan in the true world of the simulator.
 
+Two copies of the hardware: the planner's (config/bot.yaml, config/launcher.yaml: what the solver
+is told) and the world's truth (the same files with the scenario's `truth:` overrides, truth.py).
+A plan reaches the world only as commands: stepper target, elevation, wheel speeds, loading
+attitude, ignition time; masses, radii, spring and drum come from the truth.
+
 Every noise source is drawn per run at the scenario's 1-sigma values (never below the hardware
 floors, see noise.py). Solving is per run (a new measurement gives a new plan) and runs in worker
 processes; the spring strokes and the 6-DOF flights are vectorised across all runs.
@@ -18,14 +23,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_launcher.flight_dynamics.config_files import load_launcher
+from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import baseline, scenario
 from speer_sim.flight import FlightConfig, FlightResult, fly
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
 from speer_sim.spin_transfer import body_rates, loading_attitude
-from speer_sim.spring_launch import SpringParams, launch
+from speer_sim.spring_launch import launch
+from speer_sim.truth import Truth
 
 FloatArray = NDArray[np.float64]
 LANDED_MPS = 2.0
@@ -85,8 +91,13 @@ class MonteCarloResult:
 
 
 def launcher_params() -> LauncherParams:
-    """The launcher as config/launcher.yaml describes it (strict: unknown keys are refused)."""
+    """The planner's launcher: config/launcher.yaml (strict: unknown keys are refused)."""
     return load_launcher()
+
+
+def bot_params() -> BotParams:
+    """The planner's bot: config/bot.yaml."""
+    return load_bot()
 
 
 def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
@@ -109,17 +120,21 @@ _W: dict[str, Any] = {}
 
 
 def _init_worker(
-    scenario_source: str, model: str, launcher: LauncherParams | None = None, config: SolverConfig | None = None
+    scenario_source: str,
+    model: str,
+    launcher: LauncherParams | None = None,
+    config: SolverConfig | None = None,
+    bot: BotParams | None = None,
 ) -> None:
     sc = scenario.load(scenario_source)
     _W["sc"] = sc
     _W["motor"] = sc.motor_file  # the file the scenario resolved, so planner and world fly one motor
     _W["config"] = replace(config, model=model) if config is not None else SolverConfig(model=model)
     _W["launcher"] = launcher if launcher is not None else launcher_params()
+    _W["bot"] = bot if bot is not None else bot_params()
 
 
 def _solve_chunk(args: tuple[FloatArray, FloatArray, float | None]) -> list[LaunchSolution | None]:
-    from speer_launcher.flight_dynamics.plan import BotParams
     from speer_launcher.flight_dynamics.solver import solve
 
     ranges, elevs, angle = args
@@ -136,7 +151,7 @@ def _solve_chunk(args: tuple[FloatArray, FloatArray, float | None]) -> list[Laun
                 _W["motor"],
                 gravity_mps2=sc.gravity_mps2,
                 angle_rad=angle,
-                bot=BotParams(),
+                bot=_W["bot"],
                 launcher=_W["launcher"],
                 config=_W["config"],
             )
@@ -155,16 +170,17 @@ def plan_all(
     workers: int,
     launcher: LauncherParams | None = None,
     config: SolverConfig | None = None,
+    bot: BotParams | None = None,
 ) -> list[LaunchSolution | None]:
-    """Solve every run's measurement. launcher: the solver's launcher model (default the config
-    file); config: solver options (its model is replaced by `model`)."""
+    """Solve every run's measurement. launcher, bot: what the solver is told (default the config
+    files); config: solver options (its model is replaced by `model`)."""
     n = ranges.size
     if workers <= 1 or n < 64:
-        _init_worker(sc.source, model, launcher, config)
+        _init_worker(sc.source, model, launcher, config, bot)
         return _solve_chunk((ranges, elevs, angle))
     chunks = np.array_split(np.arange(n), workers * 4)
     ctx = mp.get_context("fork")
-    with ctx.Pool(workers, initializer=_init_worker, initargs=(sc.source, model, launcher, config)) as pool:
+    with ctx.Pool(workers, initializer=_init_worker, initargs=(sc.source, model, launcher, config, bot)) as pool:
         parts = pool.map(_solve_chunk, [(ranges[c], elevs[c], angle) for c in chunks])
     return [p for part in parts for p in part]
 
@@ -174,10 +190,11 @@ def nominal_angle(
     model: str = "finite",
     launcher: LauncherParams | None = None,
     config: SolverConfig | None = None,
+    bot: BotParams | None = None,
 ) -> float | None:
     """The launcher's angle choice for the nominal site (auto), kept for the noisy re-plans."""
     x, _y, z = sc.target_point()
-    _init_worker(sc.source, model, launcher, config)
+    _init_worker(sc.source, model, launcher, config, bot)
     sols = _solve_chunk((np.array([math.hypot(x, z)]), np.array([math.atan2(z, x)]), None))
     s = sols[0]
     return s.launch_angle_rad if s is not None and s.feasible else None
@@ -196,10 +213,13 @@ def fly_plans(
     sc: scenario.Scenario,
     plans: list[LaunchSolution | None],
     d: Draws,
-    lp: LauncherParams,
+    truth: Truth | None = None,
     cfg: FlightConfig | None = None,
 ) -> FlownBatch:
-    """Fly every feasible plan in the true world; infeasible runs fly nothing and count as failed."""
+    """Fly every feasible plan in the true world (truth: default the scenario's); infeasible runs
+    fly nothing and count as failed. Only the plan's commands are read, never its bot or launcher."""
+    tr = truth if truth is not None else sc.truth
+    lt = tr.launcher
     n = len(plans)
     feasible = np.array([p is not None and p.feasible for p in plans])
     idx = np.nonzero(feasible)[0]
@@ -211,28 +231,26 @@ def fly_plans(
     if m == 0:
         return FlownBatch(plans, feasible, FlightResult.unflown(n), speed, err, axis_err, v0s)
     ps: list[LaunchSolution] = [p for p in (plans[i] for i in idx) if p is not None]
+    # commands, limited by the real actuators (cable travel, servo speed)
     theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]
     steps = np.array([float(p.stepper_target_microsteps) for p in ps])
-    compression = steps / lp.stepper_microsteps_per_m
-    eta = lp.spring_efficiency * d.efficiency_factor[idx]
-    sp = SpringParams(
-        spring_constant_npm=lp.spring_constant_npm, spring_mass_kg=lp.spring_mass_kg, plate_mass_kg=lp.plate_mass_kg
-    )
-    mass = np.array([p.bot_mass_kg for p in ps])
-    stroke = launch(sp, compression, eta, theta, mass, sc.gravity_mps2)
+    compression = np.minimum(steps / lt.stepper_microsteps_per_m, lt.max_compression_m)
+    w = np.clip(np.array([p.wheel_speeds_radps for p in ps]), -lt.wheel_max_speed_radps, lt.wheel_max_speed_radps)
+    eta = lt.spring_efficiency * d.efficiency_factor[idx]
+    mass = np.full(m, tr.bot.mass_kg)
+    stroke = launch(tr.spring(), compression, eta, theta, mass, sc.gravity_mps2)
     v0 = stroke.speed_mps
     az = sc.launcher_pose.azimuth_rad
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
     q0 = np.array([plan_loading_attitude(p) for p in ps])
-    w = np.array([p.wheel_speeds_radps for p in ps])
-    w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], BotParams().radius_m, lp.wheel_radius_m)
+    w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], tr.bot.radius_m, lt.wheel_radius_m)
     # loading roll error about the thrust axis, then the spin during the release-timing error
     q0 = quat_mul(q0, quat_exp(np.array([0.0, 0.0, 1.0]) * d.roll_err_rad[idx][:, None]))
     dt_rel = d.release_err_s[idx]
     q0 = quat_mul(q0, quat_exp(w_b * dt_rel[:, None]))
     state = BodyState(p=np.zeros((m, 3)), v=dirn * v0[:, None], q=q0, w_b=w_b, m=mass.copy())
     t_ign = np.array([p.ignition_time_s for p in ps]) - dt_rel
-    res = fly(state, t_ign, sc.motor, sc.gravity_mps2, sc.terrain(), cfg)
+    res = fly(state, t_ign, sc.motor, sc.gravity_mps2, sc.terrain(), cfg, bot_radius_m=tr.bot.radius_m)
     tx, ty, _tz = sc.target_point()
     speed[idx] = res.speed_mps
     speed[idx[~res.touched]] = np.nan
@@ -265,17 +283,23 @@ def run(
     cfg: FlightConfig | None = None,
     launcher: LauncherParams | None = None,
     solver: SolverConfig | None = None,
+    bot: BotParams | None = None,
+    hardware: dict[str, float] | None = None,
 ) -> MonteCarloResult:
-    """launcher: the launcher as built, for planning and flying alike (default config/launcher.yaml);
-    solver: solver options for both plans (each plan's model is set here)."""
+    """launcher, bot: what the planner is told (default config/launcher.yaml, config/bot.yaml);
+    the world flies the scenario's truth. hardware: LauncherParams fields of the launcher as built
+    (`--set`), applied to the planner's launcher and to the truth alike. solver: solver options for
+    both plans (each plan's model is set here)."""
     t0 = time.perf_counter()
     sc = scenario.load(scenario_name)
+    hw = dict(hardware or {})
+    lp = replace(launcher if launcher is not None else launcher_params(), **hw)
+    truth = sc.truth.with_launcher(hw)
     rng = np.random.default_rng(seed)
     d = Draws.draw(sc, runs, rng)
     ranges, elevs = measure(sc, d)
-    lp = launcher if launcher is not None else launcher_params()
     notes: list[str] = []
-    angle = nominal_angle(sc, launcher=lp, config=solver) if angle_mode == "nominal" else None
+    angle = nominal_angle(sc, launcher=lp, config=solver, bot=bot) if angle_mode == "nominal" else None
     if angle_mode == "nominal":
         notes.append(
             "launch angle: auto choice for the nominal site, kept for every noisy re-plan"
@@ -283,16 +307,15 @@ def run(
             else "nominal site infeasible: each run plans its own angle"
         )
     ts = time.perf_counter()
-    plans = plan_all(sc, ranges, elevs, "finite", angle, workers, lp, solver)
+    plans = plan_all(sc, ranges, elevs, "finite", angle, workers, lp, solver, bot)
     base_plans: list[LaunchSolution | None] = []
     if with_baseline:
-        b_angle = angle if angle is not None else None
-        raw = plan_all(sc, ranges, elevs, "impulsive", b_angle, workers, lp, solver)
+        raw = plan_all(sc, ranges, elevs, "impulsive", angle, workers, lp, solver, bot)
         base_plans = [baseline.realise(p) if p is not None else None for p in raw]
     t_solve = time.perf_counter() - ts
     tf = time.perf_counter()
-    fin = fly_plans(sc, plans, d, lp, cfg)
-    base = fly_plans(sc, base_plans, d, lp, cfg) if with_baseline else None
+    fin = fly_plans(sc, plans, d, truth, cfg)
+    base = fly_plans(sc, base_plans, d, truth, cfg) if with_baseline else None
     t_fly = time.perf_counter() - tf
     return MonteCarloResult(sc.name, runs, seed, fin, base, time.perf_counter() - t0, t_solve, t_fly, notes)
 

@@ -1,7 +1,9 @@
 """Scenario YAML loader with strict validation (file, field and reason in every error).
 
 Top-level keys shared with the solver node: name, description, gravity_mps2, motor, geometry
-(exactly PitGeometry's fields). The simulator's own: target, terrain, sun, noise, launcher_pose.
+(exactly PitGeometry's fields). The simulator's own: target, terrain, sun, noise, launcher_pose and
+truth (the real bot and launcher: config/bot.yaml and config/launcher.yaml with these fields
+overridden, see truth.py).
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
 from speer_sim.noise import NoiseError, NoiseModel
 from speer_sim.terrain import Terrain, TerrainSpec
 from speer_sim.thrust import ThrustCurve, from_motor
+from speer_sim.truth import Truth, TruthError
+from speer_sim.truth import from_mapping as truth_from_mapping
 
 REPO = Path(__file__).resolve().parents[1]
 SCENARIO_DIR = REPO / "config" / "scenarios"
@@ -60,6 +64,7 @@ class Scenario:
     sun_elevation_rad: float
     noise: NoiseModel
     launcher_pose: LauncherPose
+    truth: Truth  # the hardware the world flies (never the planner's copy)
 
     def terrain(self) -> Terrain:
         return _terrain_cache(self.terrain_spec)
@@ -165,6 +170,7 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
             "sun",
             "noise",
             "launcher_pose",
+            "truth",
         },
     )
     for key in ("name", "gravity_mps2", "motor", "geometry", "target", "terrain", "sun"):
@@ -314,6 +320,12 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         noise = NoiseModel.from_mapping(_section(src, data, "noise", required=False))
     except NoiseError as exc:
         raise ScenarioError(src, f"noise.{exc.field}", exc.reason) from exc
+    try:
+        truth = truth_from_mapping(_section(src, data, "truth", required=False))
+    except TruthError as exc:
+        raise ScenarioError(src, f"truth.{exc.field}", exc.reason) from exc
+    except InputError as exc:  # config/bot.yaml or config/launcher.yaml itself is bad
+        raise ScenarioError(src, "truth", str(exc)) from exc
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ScenarioError(src, "description", "must be a string")
@@ -332,4 +344,5 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         sun_elevation_rad=math.radians(el),
         noise=noise,
         launcher_pose=pose,
+        truth=truth,
     )

@@ -21,9 +21,6 @@ from speer_sim.rigid_body import quat_from_matrix
 
 FloatArray = NDArray[np.float64]
 
-BOT_RADIUS_M = 0.040
-WHEEL_RADIUS_M = 0.01325
-
 
 def _rot_axis(axis: FloatArray, angle: float) -> FloatArray:
     """Rotation matrix about a unit axis (Rodrigues)."""
@@ -72,12 +69,13 @@ def loading_attitude(
 def body_rates(
     w0: FloatArray | float,
     w1: FloatArray | float,
-    slip0: FloatArray | float = 0.0,
-    slip1: FloatArray | float = 0.0,
-    bot_radius_m: float = BOT_RADIUS_M,
-    wheel_radius_m: float = WHEEL_RADIUS_M,
+    slip0: FloatArray | float,
+    slip1: FloatArray | float,
+    bot_radius_m: float,
+    wheel_radius_m: float,
 ) -> FloatArray:
-    """Body-frame angular velocity (N, 3) given to the bot by wheel speeds (rad/s) with slip."""
+    """Body-frame angular velocity (N, 3) given to the bot by wheel speeds (rad/s) with slip; the
+    radii are the world's truth (truth.Truth: the real bot and wheels)."""
     ratio = wheel_radius_m / bot_radius_m
     w0a = np.atleast_1d(np.asarray(w0, dtype=float))
     w1a = np.atleast_1d(np.asarray(w1, dtype=float))

@@ -21,9 +21,11 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class SpringParams:
-    spring_constant_npm: float = 4012.0
-    spring_mass_kg: float = 0.030
-    plate_mass_kg: float = 0.037
+    """The chain's physical values come from the world's truth (truth.Truth.spring()), never defaults."""
+
+    spring_constant_npm: float
+    spring_mass_kg: float
+    plate_mass_kg: float
     segments: int = 3
     step_s: float = 5e-5
     max_stroke_time_s: float = 0.2

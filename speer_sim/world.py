@@ -12,14 +12,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_launcher.flight_dynamics.plan import LauncherParams
 from speer_sim import scenario
 from speer_sim.flight import FlightConfig, FlightResult, fly
 from speer_sim.imu_model import ImuTruth
 from speer_sim.raycast import boresight, cast_one
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul
 from speer_sim.spin_transfer import body_rates
-from speer_sim.spring_launch import SpringParams, launch
+from speer_sim.spring_launch import launch
+from speer_sim.truth import Truth
 
 FloatArray = NDArray[np.float64]
 
@@ -35,9 +35,11 @@ class BotTruth:
 
 
 class SimWorld:
-    def __init__(self, sc: scenario.Scenario, seed: int = 0, launcher: LauncherParams | None = None) -> None:
+    def __init__(self, sc: scenario.Scenario, seed: int = 0, truth: Truth | None = None) -> None:
+        """truth: the real bot and launcher (default the scenario's, truth.py)."""
         self.sc = sc
-        self.lp = launcher or LauncherParams()
+        self.truth = truth if truth is not None else sc.truth
+        self.lp = self.truth.launcher
         self.rng = np.random.default_rng(seed)
         self.reset()
 
@@ -74,26 +76,25 @@ class SimWorld:
             return
         nz = self.sc.noise
         eta = self.lp.spring_efficiency * (1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel))
-        sp = SpringParams(self.lp.spring_constant_npm, self.lp.spring_mass_kg, self.lp.plate_mass_kg)
         st = launch(
-            sp,
+            self.truth.spring(),
             np.array([self.compression_m]),
             np.array([eta]),
             self.elevation_rad,
-            1.0,
+            self.truth.bot.mass_kg,
             self.sc.gravity_mps2,
             record_pulse=True,
         )
         slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2)
-        w_b = body_rates(self.wheels[0], self.wheels[1], slips[0], slips[1], 0.04, self.lp.wheel_radius_m)
+        r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
+        w_b = body_rates(self.wheels[0], self.wheels[1], slips[0], slips[1], r_bot, r_wheel)
         th = self.elevation_rad
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
         self.release_t = t_now + self.stroke_s  # separation instant (flight t = 0)
         q0 = quat_mul(self.q_load[None, :], quat_exp(w_b * self.stroke_s))
-        self._state0 = BodyState(
-            np.zeros((1, 3)), np.array([[v0 * math.cos(th), 0.0, v0 * math.sin(th)]]), q0, w_b, np.ones(1)
-        )
+        v = np.array([[v0 * math.cos(th), 0.0, v0 * math.sin(th)]])
+        self._state0 = BodyState(np.zeros((1, 3)), v, q0, w_b, np.full(1, self.truth.bot.mass_kg))
         self._pulse = (st.pulse_t_s, st.pulse_accel_mps2[0])
         self._fly(None)
 
@@ -114,6 +115,7 @@ class SimWorld:
             self.sc.gravity_mps2,
             self.sc.terrain(),
             FlightConfig(record=True, coast_step_s=0.01, burn_step_s=0.005),
+            bot_radius_m=self.truth.bot.radius_m,
         )
         self._imu = ImuTruth(
             self._state0.q[0],
@@ -124,7 +126,7 @@ class SimWorld:
             self.stroke_s,
             curve,
             t_i,
-            1.0,
+            self.truth.bot.mass_kg,
             float(self._flight.t_s[0]),
             self.sc.gravity_mps2,
             np.zeros(3),
@@ -133,7 +135,7 @@ class SimWorld:
     # --- truth queries -----------------------------------------------------------------------
     def bot(self, t_now: float) -> BotTruth:
         if self.release_t is None or self._flight is None or t_now < self.release_t:
-            w = body_rates(self.wheels[0], self.wheels[1], 0.0, 0.0, 0.04, self.lp.wheel_radius_m)[0]
+            w = body_rates(self.wheels[0], self.wheels[1], 0.0, 0.0, self.truth.bot.radius_m, self.lp.wheel_radius_m)[0]
             return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), self.q_load.copy(), w)
         tf = t_now - self.release_t
         fr = self._flight

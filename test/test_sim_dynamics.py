@@ -25,6 +25,8 @@ from speer_sim.terrain import Terrain, TerrainSpec
 from speer_sim.thrust import MotorFileError, d12, parse_eng
 
 G = 1.62
+R_BOT = 0.04  # the test's own bot and wheels (the paper's), not the simulator's truth
+R_WHEEL = 0.01325
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +72,7 @@ def test_thrust_curve_integrals() -> None:
 def test_coast_energy_and_momentum(flat_pit: Terrain) -> None:
     s = _state(3)
     cfg = FlightConfig(record=True, coast_step_s=0.05)
-    res = fly(s, np.zeros(3), None, G, flat_pit, cfg)
+    res = fly(s, np.zeros(3), None, G, flat_pit, cfg, bot_radius_m=R_BOT)
     assert res.trajectory is not None
     e0 = float(kinetic_energy(s, 0.04)[0])
     drift = 0.0
@@ -90,7 +92,7 @@ def test_halving_the_step_changes_touchdown_velocity_below_1mm_s(flat_pit: Terra
     results = []
     for k in (1, 2, 4):
         cfg = FlightConfig(coast_step_s=0.05 / k, burn_step_s=0.01 / k)
-        results.append(fly(s, t_ign, d12(), G, flat_pit, cfg))
+        results.append(fly(s, t_ign, d12(), G, flat_pit, cfg, bot_radius_m=R_BOT))
     for a, b in itertools.pairwise(results):
         assert np.all(a.touched) and np.all(b.touched)
         assert np.max(np.linalg.norm(a.v - b.v, axis=-1)) < 1e-3
@@ -103,7 +105,7 @@ def test_thrust_follows_the_actual_body_axis(flat_pit: Terrain) -> None:
     q = quat_exp(np.array([[0.0, math.pi / 2, 0.0]]))  # body z -> +x
     assert np.allclose(quat_body_z(q), [[1.0, 0.0, 0.0]], atol=1e-12)
     s = BodyState(np.zeros((1, 3)), np.array([[0.0, 0.0, 5.0]]), q, np.zeros((1, 3)), np.ones(1))
-    res = fly(s, np.array([0.0]), d12(), G, flat_pit, FlightConfig(record=True))
+    res = fly(s, np.array([0.0]), d12(), G, flat_pit, FlightConfig(record=True), bot_radius_m=R_BOT)
     assert res.trajectory is not None
     run = res.trajectory.run(0)
     k = np.searchsorted(run["t"], 1.65)
@@ -115,10 +117,10 @@ def test_thrust_follows_the_actual_body_axis(flat_pit: Terrain) -> None:
 def test_spring_stroke_limits() -> None:
     theta = math.radians(45)
     x = np.array([0.045])
-    ideal = launch(SpringParams(spring_mass_kg=1e-7, plate_mass_kg=1e-7, segments=1), x, np.array([1.0]), theta, 1.0, G)
+    ideal = launch(SpringParams(4012.0, 1e-7, 1e-7, segments=1), x, np.array([1.0]), theta, 1.0, G)
     expect = math.sqrt(4012 * 0.045**2 - 2 * G * 0.045 * math.sin(theta))
     assert ideal.speed_mps[0] == pytest.approx(expect, rel=1e-4)
-    real = launch(SpringParams(), x, np.array([0.92]), theta, 1.0, G, record_pulse=True)
+    real = launch(SpringParams(4012.0, 0.030, 0.037), x, np.array([0.92]), theta, 1.0, G, record_pulse=True)
     # plate + a third of the spring move with the bot: within 0.2 % of the lumped energy estimate
     lumped = math.sqrt((0.92 * 4012 * 0.045**2 - 2 * 1.037 * G * 0.045 * math.sin(theta)) / (1.037 + 0.010))
     assert real.speed_mps[0] == pytest.approx(lumped, rel=2e-3)
@@ -128,10 +130,10 @@ def test_spring_stroke_limits() -> None:
 
 def test_spin_from_wheels_lies_along_the_plan_axis() -> None:
     beta, phi, alpha, omega, t_ign = math.radians(95), math.radians(40), 0.7, 3.8, 8.0
-    ratio = 0.04 / 0.01325
+    ratio = R_BOT / R_WHEEL
     w = (omega * math.cos(phi) * ratio, omega * math.sin(phi) * ratio)
     q0 = loading_attitude(beta, phi, alpha, omega, t_ign, w)
-    w_b = body_rates(w[0], w[1])
+    w_b = body_rates(w[0], w[1], 0.0, 0.0, R_BOT, R_WHEEL)
     w_i = quat_rotate(q0[None, :], w_b)[0]
     a = np.array([math.cos(beta), 0.0, math.sin(beta)])
     assert np.allclose(w_i, omega * a, atol=1e-9)
@@ -139,5 +141,5 @@ def test_spin_from_wheels_lies_along_the_plan_axis() -> None:
     q_ign = attitude_advance(q0[None, :], w_b, np.array([t_ign]))
     assert np.allclose(quat_body_z(q_ign)[0], thrust_direction_at_ignition(beta, phi, alpha), atol=1e-9)
     # 2 % slip on wheel 0 tilts the spin axis off a
-    w_s = quat_rotate(q0[None, :], body_rates(w[0], w[1], slip0=0.02))[0]
+    w_s = quat_rotate(q0[None, :], body_rates(w[0], w[1], 0.02, 0.0, R_BOT, R_WHEEL))[0]
     assert math.degrees(math.acos(w_s @ a / np.linalg.norm(w_s))) > 0.3

@@ -19,7 +19,7 @@ from speer_sim import montecarlo as mc
 from speer_sim import scenario
 from speer_sim.rigid_body import quat_rotate
 from speer_sim.spin_transfer import body_rates
-from speer_sim.spring_launch import SpringParams, launch
+from speer_sim.spring_launch import launch
 
 
 def _quiet(n: int) -> mc.Draws:
@@ -35,12 +35,14 @@ def nominal() -> tuple[scenario.Scenario, list]:  # type: ignore[type-arg]
 
 
 def _bench_calibrated(sc: scenario.Scenario, lp: LauncherParams, theta: float) -> LauncherParams:
-    """The solver's eta as the design calibrates it: its energy balance fit to bench strokes (here
-    the simulator's spring chain, which loses a little more to the spring's own vibration)."""
+    """The solver's eta as the design calibrates it: its energy balance fit to bench strokes of the
+    true launcher (the simulator's spring chain, which loses a little more to the spring's own
+    vibration)."""
     xs = np.linspace(0.03, 0.08, 6)
-    sp = SpringParams(lp.spring_constant_npm, lp.spring_mass_kg, lp.plate_mass_kg)
-    v = launch(sp, xs, np.full(xs.size, lp.spring_efficiency), theta, 1.0, sc.gravity_mps2).speed_mps
-    eta = spring.fit_spring_efficiency(xs, v, theta, sc.gravity_mps2, BotParams(), lp)
+    tr = sc.truth
+    eta_true = np.full(xs.size, tr.launcher.spring_efficiency)
+    v = launch(tr.spring(), xs, eta_true, theta, tr.bot.mass_kg, sc.gravity_mps2).speed_mps
+    eta = spring.fit_spring_efficiency(xs, v, theta, sc.gravity_mps2, mc.bot_params(), lp)
     return replace(lp, spring_efficiency=eta)
 
 
@@ -51,7 +53,7 @@ def test_noiseless_plan_lands_softly(nominal) -> None:  # type: ignore[no-untype
     thrust still swings the velocity out of plane (0.36-0.40 m/s; 0.6 m/s at 2 mm/s slow)."""
     sc, plans = nominal
     assert plans[0].feasible
-    b = mc.fly_plans(sc, plans, _quiet(1), mc.launcher_params())
+    b = mc.fly_plans(sc, plans, _quiet(1))
     assert b.launch_speed_mps[0] == pytest.approx(plans[0].launch_speed_mps, rel=3e-4)
     assert b.touchdown_speed_mps[0] < 0.5
     assert b.landing_error_m[0] < 0.05
@@ -59,7 +61,7 @@ def test_noiseless_plan_lands_softly(nominal) -> None:  # type: ignore[no-untype
 
 @pytest.fixture(scope="module")
 def calibrated() -> tuple[scenario.Scenario, np.ndarray, np.ndarray, float, LauncherParams, LauncherParams]:
-    """(scenario, range, elevation, nominal angle, launcher as flown, launcher as the solver knows it)."""
+    """(scenario, range, elevation, nominal angle, launcher from the config file, as bench-calibrated)."""
     sc = scenario.load("test_pit_40m")
     r, el = mc.measure(sc, _quiet(1))
     angle = mc.nominal_angle(sc)
@@ -71,11 +73,11 @@ def calibrated() -> tuple[scenario.Scenario, np.ndarray, np.ndarray, float, Laun
 def test_noiseless_calibrated_plan_lands_as_predicted(calibrated) -> None:  # type: ignore[no-untyped-def]
     """With eta bench-calibrated, the noiseless flight is the plan: first contact after burn-out,
     free fall from the rest height (plus the terrain's mm under the sphere), nothing out of plane."""
-    sc, r, el, angle, lp, cal = calibrated
+    sc, r, el, angle, _lp, cal = calibrated
     plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=cal)
     p = plans[0]
     assert p is not None and p.feasible, p
-    b = mc.fly_plans(sc, plans, _quiet(1), lp)
+    b = mc.fly_plans(sc, plans, _quiet(1))
     assert b.launch_speed_mps[0] == pytest.approx(p.launch_speed_mps, rel=3e-5)
     assert b.result.t_s[0] > p.ignition_time_s + p.burn_time_s
     assert abs(b.result.v[0, 1]) < 0.01  # out of plane: was -0.31 m/s before contact was planned
@@ -90,7 +92,7 @@ def test_negative_spin_plan_flies_reversed_and_lands_as_softly(calibrated) -> No
     flight is then the +1 flight mirrored in the launch plane, so the floor is made smooth: on the
     rough one the mirrored contact point, 9 mm away, is 1.7 mm higher, which with a 0.4 mm rest
     height is an early contact (0.13 m/s) -- the rest height's knife edge, not the spin sense."""
-    sc0, _r, _el, angle, lp, cal = calibrated
+    sc0, _r, _el, angle, _lp, cal = calibrated
     sc = replace(sc0, terrain_spec=replace(sc0.terrain_spec, roughness_m=0.0))
     r, el = mc.measure(sc, _quiet(1))
     flown = {}
@@ -101,10 +103,11 @@ def test_negative_spin_plan_flies_reversed_and_lands_as_softly(calibrated) -> No
         assert np.sign(p.spin_rate_radps) == direction
         assert np.all(np.sign(p.wheel_speeds_radps) == direction)
         q0 = mc.plan_loading_attitude(p)
-        w_i = quat_rotate(q0, body_rates(*p.wheel_speeds_radps)[0])
+        w0, w1 = p.wheel_speeds_radps
+        w_i = quat_rotate(q0, body_rates(w0, w1, 0.0, 0.0, sc.truth.bot.radius_m, sc.truth.launcher.wheel_radius_m)[0])
         a = np.array([math.cos(p.thrust_axis_rad), 0.0, math.sin(p.thrust_axis_rad)])
         assert float(w_i @ a) == pytest.approx(p.spin_rate_radps, rel=1e-9)  # spin along a, signed
-        b = mc.fly_plans(sc, plans, _quiet(1), lp)
+        b = mc.fly_plans(sc, plans, _quiet(1))
         assert abs(b.result.v[0, 1]) < 0.01
         flown[direction] = float(b.touchdown_speed_mps[0])
     assert flown[-1] < 0.1
@@ -122,7 +125,7 @@ def test_negative_spin_plan_flies_reversed_and_lands_as_softly(calibrated) -> No
 )
 def test_a_solver_bug_shows_as_a_hard_landing(nominal, bug) -> None:  # type: ignore[no-untyped-def]
     sc, plans = nominal
-    b = mc.fly_plans(sc, [bug(plans[0])], _quiet(1), mc.launcher_params())
+    b = mc.fly_plans(sc, [bug(plans[0])], _quiet(1))
     assert not b.touchdown_speed_mps[0] <= 2.0
 
 
@@ -147,11 +150,11 @@ def test_monte_carlo_is_reproducible_and_reports_everything() -> None:
 
 def test_launcher_overrides_reach_planning_and_flying() -> None:
     lp = mc.launcher_params()
-    fast = replace(lp, wheel_max_speed_radps=3.0 * lp.wheel_max_speed_radps, spring_efficiency=0.85)
-    res = mc.run("test_pit_40m", 12, seed=3, workers=1, with_baseline=False, launcher=fast)
+    fast = {"wheel_max_speed_radps": 3.0 * lp.wheel_max_speed_radps, "spring_efficiency": 0.85}
+    res = mc.run("test_pit_40m", 12, seed=3, workers=1, with_baseline=False, hardware=fast)
     plans = [p for p in res.finite.plans if p is not None and p.feasible]
     assert len(plans) == 12
-    cap = lp.wheel_max_speed_radps * lp.wheel_radius_m / 0.04
+    cap = lp.wheel_max_speed_radps * lp.wheel_radius_m / mc.bot_params().radius_m
     assert all(abs(p.spin_rate_radps) > 1.5 * cap for p in plans)  # planned for the faster wheels
     planned = np.array([p.launch_speed_mps for p in plans])
     # flown with eta 0.85 too (a 0.92 stroke would be ~4 % fast): only the 3 % efficiency noise is left
@@ -236,3 +239,38 @@ def test_planner_and_world_fly_the_motor_the_scenario_resolved(tmp_path: Path) -
     r, el = mc.measure(sc, _quiet(1))
     plans = mc.plan_all(sc, r, el, "finite", None, 1)
     assert plans[0] is not None and plans[0].motor == "D12LOCAL"
+
+
+def test_a_solver_told_the_wrong_bot_mass_lands_hard(calibrated) -> None:  # type: ignore[no-untyped-def]
+    """The world flies its own 1.0 kg bot: a plan made for 0.9 kg (a wrong config/bot.yaml) gets
+    the plan's stepper target, whose stroke is slower and lower with the real mass."""
+    sc, r, el, angle, _lp, cal = calibrated
+    assert sc.truth.bot.mass_kg == 1.0
+    flown = {}
+    for mass in (1.0, 0.9):
+        plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=cal, bot=BotParams(mass_kg=mass))
+        assert plans[0] is not None and plans[0].feasible and plans[0].bot_mass_kg == mass
+        flown[mass] = float(mc.fly_plans(sc, plans, _quiet(1)).touchdown_speed_mps[0])
+    assert flown[1.0] < 0.2
+    assert flown[0.9] > 2.0
+
+
+def test_scenario_truth_overrides_the_hardware_the_world_flies(tmp_path: Path) -> None:
+    """A scenario's truth: makes the bot heavier than config/bot.yaml says; the planner keeps the
+    config's 1.0 kg, the world flies 1.08 kg and the same plan lands hard."""
+    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data["truth"] = {"bot": {"mass_kg": 1.08}, "launcher": {"spring_efficiency": 0.9}}
+    path = tmp_path / "heavy.yaml"
+    path.write_text(yaml.safe_dump(data))
+    heavy = scenario.load(str(path))
+    assert heavy.truth.bot.mass_kg == 1.08 and heavy.truth.launcher.spring_efficiency == 0.9
+    assert heavy.truth.bot.radius_m == mc.bot_params().radius_m  # untouched fields stay nominal
+    nominal = scenario.load("test_pit_40m")
+    r, el = mc.measure(nominal, _quiet(1))
+    plans = mc.plan_all(nominal, r, el, "finite", None, 1)
+    assert plans[0] is not None and plans[0].bot_mass_kg == 1.0
+    soft = mc.fly_plans(nominal, plans, _quiet(1))
+    hard = mc.fly_plans(heavy, plans, _quiet(1))
+    assert hard.launch_speed_mps[0] < 0.97 * soft.launch_speed_mps[0]  # 4.7 % slower
+    assert soft.touchdown_speed_mps[0] < 0.5
+    assert not hard.touchdown_speed_mps[0] <= 2.0

@@ -50,6 +50,9 @@ def _write(tmp_path: Path, mutate) -> Path:  # type: ignore[no-untyped-def]
         (lambda d: d.pop("sun"), "sun", "missing"),
         (lambda d: d.update(motor="nope.eng"), "motor", "cannot read"),
         (lambda d: d["terrain"].update(bogus=1), "terrain.bogus", "unknown field"),
+        (lambda d: d.update(truth={"bot": {"mass": 1.1}}), "truth.bot.mass", "unknown field"),
+        (lambda d: d.update(truth={"launcher": {"spring_efficiency": 1.5}}), "truth.launcher", "within (0, 1]"),
+        (lambda d: d.update(truth={"bot": {"mass_kg": "heavy"}}), "truth.bot.mass_kg", "finite number"),
     ],
 )
 def test_bad_scenarios_name_file_field_reason(tmp_path: Path, mutate, field: str, reason: str) -> None:  # type: ignore[no-untyped-def]
@@ -107,7 +110,8 @@ def test_camera_render_shading_and_shadow() -> None:
 
 
 def _truth() -> ImuTruth:
-    stroke = launch(SpringParams(), np.array([0.045]), np.array([0.92]), math.radians(45), 1.0, 1.62, record_pulse=True)
+    sp = SpringParams(4012.0, 0.030, 0.037)
+    stroke = launch(sp, np.array([0.045]), np.array([0.92]), math.radians(45), 1.0, 1.62, record_pulse=True)
     return ImuTruth(
         q0=np.array([1.0, 0.0, 0.0, 0.0]),
         w_b=np.array([0.0, 1.0, 3.0]),
@@ -152,9 +156,10 @@ def test_imu_measurement_noise_clip_quantization() -> None:
 
 
 def test_actuators() -> None:
-    ws = WheelServo()
+    lp = scenario.load("test_pit_40m").truth.launcher
+    ws = WheelServo(lp.wheel_max_speed_radps)
     ws.command(100.0)
-    assert ws.target_radps == pytest.approx(4 * math.pi)
+    assert ws.target_radps == lp.wheel_max_speed_radps == pytest.approx(4 * math.pi, rel=1e-4)
     for _ in range(300):
         ws.step(0.01)
     assert ws.settled()

@@ -20,3 +20,6 @@ terrain:
 sun: {azimuth_deg: -40.0, elevation_deg: 30.0}
 noise: {}
 launcher_pose: {exit_height_m: 0.5}
+# The hardware the world flies: config/bot.yaml + config/launcher.yaml with any field overridden
+# here, e.g. {bot: {mass_kg: 1.05}, launcher: {spring_efficiency: 0.90}} (speer_sim/truth.py).
+truth: {}

@@ -25,3 +25,6 @@ noise:
   release_timing_s: 0.005
   wheel_slip_rel: 0.02
 launcher_pose: {exit_height_m: 0.5}
+# The hardware the world flies: config/bot.yaml + config/launcher.yaml with any field overridden
+# here, e.g. {bot: {mass_kg: 1.05}, launcher: {spring_efficiency: 0.90}} (speer_sim/truth.py).
+truth: {}

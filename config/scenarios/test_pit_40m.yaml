@@ -34,3 +34,6 @@ noise:             # 1 sigma; may be raised above the hardware floors, never low
   gyro_bias_dps: 1.0
   launch_angle_deg: 0.1
 launcher_pose: {exit_height_m: 0.5, azimuth_deg: 0.0, camera_offset_m: [0.0, 0.0, 0.3], camera_pitch_deg: -35.0}
+# The hardware the world flies: config/bot.yaml + config/launcher.yaml with any field overridden
+# here, e.g. {bot: {mass_kg: 1.05}, launcher: {spring_efficiency: 0.90}} (speer_sim/truth.py).
+truth: {}

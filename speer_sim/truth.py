@@ -1,0 +1,88 @@
+"""The hardware as it really is: the simulated world's own bot and launcher, never the planner's.
+
+Nominal hardware: config/bot.yaml (mass, radius) and config/launcher.yaml (spring, plate, stepper
+drum, wheels, servo ranges), the files the planner also starts from. A scenario's `truth:` section
+then overrides any of their fields, e.g. a calibrated spring efficiency or a bot heavier than its
+config says:
+
+    truth:
+      bot: {mass_kg: 1.05}
+      launcher: {spring_efficiency: 0.90}
+
+The world flies this truth; a plan reaches it only as actuator commands (stepper target, elevation,
+wheel speeds, loading attitude, ignition time), so a planner told the wrong mass or efficiency lands
+hard here. Trade-study overrides (`speer montecarlo --set KEY=VALUE`) describe the hardware as built
+and apply to the planner and to this truth alike (`with_launcher`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
+from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams
+from speer_sim.spring_launch import SpringParams
+
+
+class TruthError(ValueError):
+    """A `truth:` field is unknown, not a number, or impossible (field names the key)."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        super().__init__(f"truth.{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class Truth:
+    bot: BotParams  # true mass (with the loaded motor) and radius
+    launcher: LauncherParams  # true launcher mechanics
+
+    def spring(self) -> SpringParams:
+        """The stroke model's spring chain for this launcher."""
+        lp = self.launcher
+        return SpringParams(lp.spring_constant_npm, lp.spring_mass_kg, lp.plate_mass_kg)
+
+    def compression_m(self, stepper_microsteps: float) -> float:
+        """True spring compression a stepper target gives (the real cable drum, not the plan's)."""
+        return float(stepper_microsteps) / self.launcher.stepper_microsteps_per_m
+
+    def with_launcher(self, overrides: Mapping[str, float]) -> Truth:
+        """The launcher as built with these LauncherParams fields changed (InputError if impossible)."""
+        return replace(self, launcher=replace(self.launcher, **dict(overrides))) if overrides else self
+
+
+def nominal() -> Truth:
+    """The hardware as config/bot.yaml and config/launcher.yaml describe it."""
+    return Truth(load_bot(), load_launcher())
+
+
+def from_mapping(data: Mapping[str, Any] | None, base: Truth | None = None) -> Truth:
+    """`base` (default: nominal) with a scenario's `truth:` overrides; TruthError names the field."""
+    t = base or nominal()
+    data = dict(data or {})
+    groups: dict[str, Any] = {"bot": t.bot, "launcher": t.launcher}
+    for key in data:
+        if key not in groups:
+            raise TruthError(str(key), "unknown section (allowed: bot, launcher)")
+    out: dict[str, Any] = {}
+    for key, current in groups.items():
+        sec = data.get(key, {}) or {}
+        if not isinstance(sec, Mapping):
+            raise TruthError(key, f"must be a mapping, got {type(sec).__name__}")
+        known = {f.name for f in fields(current)}
+        vals: dict[str, float] = {}
+        for k, v in sec.items():
+            if k not in known:
+                raise TruthError(f"{key}.{k}", f"unknown field (allowed: {', '.join(sorted(known))})")
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+                raise TruthError(f"{key}.{k}", f"must be a finite number, got {v!r}")
+            vals[k] = float(v)
+        try:
+            out[key] = replace(current, **vals)
+        except InputError as exc:
+            raise TruthError(key, str(exc)) from exc
+    return Truth(out["bot"], out["launcher"])
