@@ -244,12 +244,13 @@ def fly_plans(
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
     q0 = np.array([plan_loading_attitude(p) for p in ps])
     w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], tr.bot.radius_m, lt.wheel_radius_m)
-    # loading roll error about the thrust axis, then the spin during the release-timing error
+    # loading roll error about the thrust axis; then the latch opens dt off the command while the
+    # wheels keep spinning the bot, so it leaves the tube advanced by w dt. Its ignition clock starts
+    # at the launch it senses itself, not at the command: nothing shifts the ignition to undo w dt.
     q0 = quat_mul(q0, quat_exp(np.array([0.0, 0.0, 1.0]) * d.roll_err_rad[idx][:, None]))
-    dt_rel = d.release_err_s[idx]
-    q0 = quat_mul(q0, quat_exp(w_b * dt_rel[:, None]))
+    q0 = quat_mul(q0, quat_exp(w_b * d.release_err_s[idx][:, None]))
     state = BodyState(p=np.zeros((m, 3)), v=dirn * v0[:, None], q=q0, w_b=w_b, m=mass.copy())
-    t_ign = np.array([p.ignition_time_s for p in ps]) - dt_rel
+    t_ign = np.array([p.ignition_time_s for p in ps])
     res = fly(state, t_ign, sc.motor, sc.gravity_mps2, sc.terrain(), cfg, bot_radius_m=tr.bot.radius_m)
     tx, ty, _tz = sc.target_point()
     speed[idx] = res.speed_mps

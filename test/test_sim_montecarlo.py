@@ -17,7 +17,7 @@ from speer_launcher.flight_dynamics.plan import BotParams, LauncherParams
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import montecarlo as mc
 from speer_sim import scenario
-from speer_sim.rigid_body import quat_rotate
+from speer_sim.rigid_body import quat_conj, quat_mul, quat_rotate
 from speer_sim.spin_transfer import body_rates
 from speer_sim.spring_launch import launch
 
@@ -274,3 +274,19 @@ def test_scenario_truth_overrides_the_hardware_the_world_flies(tmp_path: Path) -
     assert hard.launch_speed_mps[0] < 0.97 * soft.launch_speed_mps[0]  # 4.7 % slower
     assert soft.touchdown_speed_mps[0] < 0.5
     assert not hard.touchdown_speed_mps[0] <= 2.0
+
+
+def test_release_jitter_leaves_its_phase_error(nominal) -> None:  # type: ignore[no-untyped-def]
+    """The latch opening 20 ms late lets the wheels turn the bot w dt further before it leaves; the
+    bot's clock starts at its own launch, so the ignition is not moved to undo that phase."""
+    sc, plans = nominal
+    on_time = mc.fly_plans(sc, plans, _quiet(1))
+    late = mc.fly_plans(sc, plans, replace(_quiet(1), release_err_s=np.full(1, 0.02)))
+    assert late.result.ignition_s[0] == on_time.result.ignition_s[0]
+    rel = quat_mul(quat_conj(on_time.result.q), late.result.q)[0]
+    angle = 2.0 * math.atan2(float(np.linalg.norm(rel[1:])), abs(float(rel[0])))
+    w0, w1 = plans[0].wheel_speeds_radps
+    w_b = body_rates(w0, w1, 0.0, 0.0, sc.truth.bot.radius_m, sc.truth.launcher.wheel_radius_m)[0]
+    dt_td = float(late.result.t_s[0] - on_time.result.t_s[0])
+    assert angle == pytest.approx(float(np.linalg.norm(w_b)) * (0.02 + dt_td), rel=1e-6)
+    assert angle > math.radians(4.0)
