@@ -171,3 +171,40 @@ def test_refusals_name_the_limit():
 def test_bad_input_names_the_input(call, name):
     with pytest.raises(InputError, match=name):
         call()
+
+
+def test_stroke_that_rounds_to_zero_microsteps_is_refused_as_input():
+    """A site a few mm away in weak gravity needs a stroke under one microstep: v0 would be 0
+    (it used to divide by it). Fixed angle: InputError; auto: another angle, or InputError."""
+    e30 = load_motor("SPEER_E30")
+    site, geo = LaunchSite(0.0027842239327414077, -0.09593866794761817), PitGeometry(1.3367, 0.0959, 3.1378)
+    with pytest.raises(InputError, match=r"stroke rounds to 0 microsteps.*site too close"):
+        solve(site, geo, e30, gravity_mps2=0.01, angle_rad=DEG45)
+    with pytest.raises(InputError, match="no launch angle gives a plan for this site: stroke rounds to 0"):
+        solve(site, geo, e30, gravity_mps2=0.001)
+    # the reviewer's case: auto finds an angle with a whole microstep, and refuses it by name
+    sol = solve(site, geo, e30, gravity_mps2=0.06575392060207612)
+    assert not sol.feasible and "lip collision" in sol.reason
+    assert sol.stepper_target_microsteps >= 1 and sol.launch_speed_mps > 0.0
+    assert ballistics.height_at(1.0, 0.0, DEG45, 1.62) == -math.inf  # no coast reaches x at v0 = 0
+
+
+def test_auto_skips_angles_that_cannot_cross_the_lip():
+    """A lip 1.3 m away crossed 0.29 m up is out of reach at 10 deg; auto used to stop there."""
+    sol = solve_lip_depth(1.3, 40.0, D12, gravity_mps2=1.62)
+    assert sol.feasible, sol.reason
+    assert math.degrees(sol.launch_angle_rad) > 15.0
+
+
+@pytest.mark.parametrize(
+    ("call", "name"),
+    [
+        (lambda: solve(LaunchSite(0.5, -0.03), PitGeometry(0.1, 0.03, 1.0), D12, gravity_mps2=1.62), "bot radius"),
+        (lambda: solve_lip_depth(5.0, 0.03, D12, gravity_mps2=1.62), "depth_m"),
+        (lambda: solve(LaunchSite(17.0, -40.0), PitGeometry(5.0, 40.0, 70.0), D12, gravity_mps2=1e308), "gravity"),
+        (lambda: solve(LaunchSite(17.0, -1e308), PitGeometry(5.0, 40.0, 70.0), D12, gravity_mps2=1.62), "site"),
+    ],
+)
+def test_degenerate_sites_are_input_errors(call, name):
+    with pytest.raises(InputError, match=name):
+        call()

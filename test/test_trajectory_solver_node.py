@@ -88,3 +88,18 @@ def test_parameter_set_is_validated(ros_context, executor):
     assert not low[0].successful and "stop_height_m" in low[0].reason
     hover = node.set_parameters([Parameter("stop_height_m", value=0.2), Parameter("model", value="finite")])
     assert all(r.successful for r in hover) and node.params["stop_height_m"] == 0.2
+
+
+def test_unplannable_site_answers_false_and_the_node_lives(ros_context, executor, spin_until, make_node):
+    """A site under one stepper microstep used to raise ZeroDivisionError inside the solver."""
+    from rclpy.parameter import Parameter
+
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    node = TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("gravity_mps2", value=0.01)])
+    executor.add_node(node)
+    client = make_node("solver_client")
+    res = _call(executor, spin_until, client, _site(0.0028, -0.096), angle=math.radians(45.0))
+    assert not res.success and "stroke rounds to 0 microsteps" in res.message
+    res = _call(executor, spin_until, client, _site(17.0, -40.0), angle=math.radians(45.0))
+    assert res.message.startswith(("ok", "infeasible")) and node.input_errors == 1

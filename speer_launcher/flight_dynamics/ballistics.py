@@ -17,12 +17,17 @@ def launch_speed(x_m: float, z_m: float, theta_rad: float, g: float) -> float:
     c = math.cos(theta_rad)
     drop = x_m * math.tan(theta_rad) - z_m
     if x_m <= 0.0 or c <= 0.0 or drop <= 0.0:
-        raise InputError(f"no ballistic path through x={x_m:.3f} m, z={z_m:.3f} m at {math.degrees(theta_rad):.2f} deg")
+        raise InputError(
+            f"no ballistic path at launch angle {math.degrees(theta_rad):.2f} deg passes x={x_m:.3f} m, z={z_m:.3f} m"
+        )
     return math.sqrt(g * x_m * x_m / (2.0 * c * c * drop))
 
 
 def height_at(x_m: float, v0: float, theta_rad: float, g: float) -> float:
+    """Height of the coast at horizontal distance x (-inf if it never gets there: v0 = 0)."""
     c = math.cos(theta_rad)
+    if v0 <= 0.0 or c <= 0.0:
+        return 0.0 if x_m == 0.0 else -math.inf
     return x_m * math.tan(theta_rad) - g * x_m * x_m / (2.0 * v0 * v0 * c * c)
 
 

@@ -53,6 +53,8 @@ from speer_launcher.flight_dynamics.plan import (
 
 MODELS = ("finite", "impulsive", "paper")
 G0 = 9.80665
+MAX_GRAVITY_MPS2 = 100.0  # 10 g: no body SPEER could fly on; beyond it the arithmetic overflows
+MAX_DISTANCE_M = 1.0e9  # sites, lips and depths beyond this are not pits (and overflow the coast maths)
 
 
 @dataclass(frozen=True)
@@ -135,6 +137,8 @@ class _Burn:
 
 def _check_inputs(g: float, bot: BotParams, launcher: LauncherParams, motor: Motor) -> float:
     g = require_finite("gravity_mps2", g, positive=True)
+    if g > MAX_GRAVITY_MPS2:
+        raise InputError(f"gravity_mps2 must be <= {MAX_GRAVITY_MPS2:g} m/s^2, got {g}")
     if bot.mass_kg <= motor.propellant_mass_kg:
         raise InputError(f"bot mass_kg {bot.mass_kg} must exceed the motor's propellant {motor.propellant_mass_kg} kg")
     for name in (
@@ -187,8 +191,13 @@ def solve(
     if not isinstance(site, LaunchSite) or not isinstance(geometry, PitGeometry):
         raise InputError("site must be a LaunchSite and geometry a PitGeometry")
     g = _check_inputs(gravity_mps2, bot, launcher, motor)
-    if site.z_m >= 0.0:
-        raise InputError(f"site z_m must be below the launcher (< 0), got {site.z_m}")
+    radius = 0.0 if config.model == "paper" else bot.radius_m
+    if max(site.x_m, -site.z_m) > MAX_DISTANCE_M:
+        raise InputError(f"site x_m, z_m must be within {MAX_DISTANCE_M:g} m, got ({site.x_m}, {site.z_m})")
+    if site.z_m + radius >= 0.0:
+        raise InputError(
+            f"site z_m must be more than the bot radius ({radius:g} m) below the launcher, got {site.z_m}"
+        )
     modelled = _paper_motor(motor, config) if config.model == "paper" else motor
     ctx = _Context(site, geometry, modelled, g, bot, launcher, config)
     if angle_rad is not None:
@@ -220,6 +229,8 @@ def solve_lip_depth(
     config = config or SolverConfig()
     d = require_finite("lip_distance_m", lip_distance_m, positive=True)
     h = require_finite("depth_m", depth_m, positive=True)
+    if max(d, h) > MAX_DISTANCE_M:
+        raise InputError(f"lip_distance_m and depth_m must be within {MAX_DISTANCE_M:g} m, got {d}, {h}")
     far = (
         d + 65.0
         if far_wall_distance_m is None
@@ -229,6 +240,8 @@ def solve_lip_depth(
     g = _check_inputs(gravity_mps2, bot, launcher, motor)
     modelled = _paper_motor(motor, config) if config.model == "paper" else motor
     radius = 0.0 if config.model == "paper" else bot.radius_m
+    if h <= radius:
+        raise InputError(f"depth_m {h} must exceed the bot radius ({radius:g} m)")
     crossing = 0.0 if config.model == "paper" else radius + config.lip_crossing_margin_m
 
     def context(th: float) -> _Context:
@@ -258,8 +271,8 @@ def _auto(
     n = max(2, round(math.degrees(hi - lo) / config.angle_step_deg) + 1)
     ranked: list[tuple[float, float]] = []
     for th in np.linspace(lo, hi, n):
-        ctx = context(float(th))
-        try:
+        try:  # an angle whose coast cannot pass the lip crossing or reach the site: skip it
+            ctx = context(float(th))
             v0 = ballistics.launch_speed(ctx.site.x_m, ctx.target_z, float(th), g)
         except InputError:
             continue
@@ -272,13 +285,19 @@ def _auto(
         raise InputError("no launch angle reaches the site")
     ranked.sort()
     least: tuple[float, float] | None = None  # (impulse needed, angle) if nothing is feasible
+    unplannable: list[str] = []
     for _score, th in ranked:
-        sol = _plan_at_angle(context(th), th, recommend=False)
+        try:
+            sol = _plan_at_angle(context(th), th, recommend=False)
+        except InputError as exc:  # this angle cannot be planned (stroke resolution, no convergence)
+            unplannable.append(str(exc))
+            continue
         if sol.feasible:
             return replace(sol, extras={**sol.extras, "angle_auto": 1.0})
         if least is None or sol.impulse_required_ns < least[0]:
             least = (sol.impulse_required_ns, th)
-    assert least is not None
+    if least is None:
+        raise InputError(f"no launch angle gives a plan for this site: {unplannable[0]}")
     return _plan_at_angle(context(least[1]), least[1])
 
 
@@ -480,8 +499,15 @@ def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, om
     a few mm, is reported as burn_end_miss_m)."""
     la = ctx.launcher
     x = spring.compression_for_speed(b.v0, th, ctx.g, ctx.bot, la)
-    x_cmd = round(x * la.stepper_microsteps_per_m) / la.stepper_microsteps_per_m
+    steps = round(x * la.stepper_microsteps_per_m)
+    x_cmd = steps / la.stepper_microsteps_per_m
     v_cmd = spring.speed_for_compression(x_cmd, th, ctx.g, ctx.bot, la)
+    if steps <= 0 or v_cmd <= 0.0:  # v0 would be 0: no coast to plan (and divisions by v0)
+        what = "rounds to 0 microsteps" if steps <= 0 else f"of {steps} microstep(s) cannot lift the bot"
+        raise InputError(
+            f"stroke {what} (needs {x * 1e6:.2f} um, one step {1e6 / la.stepper_microsteps_per_m:.2f} um) "
+            f"at launch angle {math.degrees(th):.1f} deg: site too close"
+        )
     spin = tables.spin(omega)
     ends = (spin.c_end, spin.c2_end)
 
