@@ -1,16 +1,18 @@
 """Hypothesis: random reachable sites land soft in an independent replay; no input crashes."""
 
 import math
+import random
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from replay import replay
 
 from speer_launcher.flight_dynamics.motor import load_motor
 from speer_launcher.flight_dynamics.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
-from speer_launcher.flight_dynamics.solver import solve, solve_lip_depth
+from speer_launcher.flight_dynamics.solver import SolverConfig, solve, solve_lip_depth
 
 D12 = load_motor("D12")
+MOTORS = {"D12": D12, "SPEER_E30": load_motor("SPEER_E30")}
 FAST = settings(max_examples=25, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -33,16 +35,110 @@ def test_reachable_sites_replay_soft(depth, lip, angle, gravity):
     assert abs(pos[0] - sol.site_x_m) < 0.05
 
 
-finite_or_not = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-200.0, 200.0))
+# ---------------------------------------------------------------- no input crashes
+# Mostly values the constructors accept, so the solver itself is exercised, over many decades: pits
+# like the real ones, sites next to the launcher in weak gravity (strokes of a few microsteps, or
+# none), wild sizes up to 1e12 m, and now and then the malformed ones (NaN, inf, 0, wrong sign).
+EDGES = (math.nan, math.inf, -math.inf, 0.0, -1.0, 5e-324, 1e308)
+# Words an InputError must use to name the input it rejects.
+INPUT_WORDS = ("x_m", "z_m", "site", "gravity", "lip_distance", "far_wall", "depth", "angle", "motor", "stroke")
 
 
-@settings(max_examples=60, derandomize=True, deadline=None)
-@given(x=finite_or_not, z=finite_or_not, g=finite_or_not, lip=finite_or_not, angle=st.one_of(st.none(), finite_or_not))
-def test_no_input_crashes(x, z, g, lip, angle):
-    try:
-        sol = solve(LaunchSite(x, z), PitGeometry(lip, 40.0, abs(lip) + 60.0), D12, gravity_mps2=g, angle_rad=angle)
-    except InputError as exc:
-        assert str(exc)
+def _log_uniform(rng: random.Random, lo: float, hi: float) -> float:
+    return 10.0 ** rng.uniform(math.log10(lo), math.log10(hi))
+
+
+def _maybe_edge(rng: random.Random, value: float) -> float:
+    return rng.choice(EDGES) if rng.random() < 1.0 / 16.0 else value
+
+
+def random_inputs(rng: random.Random) -> dict:
+    """One solver input; rng is a seeded Random (fixed sample) or hypothesis' (exploration)."""
+    mode = rng.choice(["real", "tiny", "wild", "wild"])
+    if mode == "real":  # a pit like the real ones, where plans are feasible
+        x, depth, g = rng.uniform(8.0, 40.0), rng.uniform(5.0, 80.0), rng.uniform(1.0, 2.0)
+        lip, width = rng.uniform(1.0, 8.0), rng.uniform(5.0, 80.0)
+    elif mode == "tiny":  # next to the launcher in weak gravity
+        x, depth, g = _log_uniform(rng, 1e-4, 0.05), rng.uniform(0.05, 0.5), _log_uniform(rng, 1e-4, 0.1)
+        lip, width = x * rng.uniform(0.01, 1.2), rng.uniform(0.01, 5.0)
     else:
-        assert isinstance(sol, LaunchSolution)
-        assert sol.feasible or sol.reason
+        x = _maybe_edge(rng, _log_uniform(rng, 1e-4, 1e12))
+        depth = _maybe_edge(rng, _log_uniform(rng, 1e-2, 1e12))
+        g = _maybe_edge(rng, _log_uniform(rng, 1e-4, 100.0))
+        lip = x * rng.uniform(0.01, 1.2) if rng.random() < 0.8 else _maybe_edge(rng, _log_uniform(rng, 1e-3, 1e4))
+        width = _maybe_edge(rng, _log_uniform(rng, 1e-2, 1e6))
+    angle = rng.choice([None, None, rng.uniform(0.0, 90.0), rng.uniform(10.0, 80.0), math.nan])
+    return {
+        "paper_case": rng.random() < 0.4,  # solve_lip_depth instead of solve
+        "x": x,
+        "z": depth if rng.random() < 0.05 else -depth,  # a site above the launcher now and then
+        "lip": lip,
+        "far": lip + width,
+        "g": g,
+        "angle": None if angle is None else math.radians(angle),
+        "motor": rng.choice(["D12", "SPEER_E30"]),
+        "model": rng.choice(["finite", "finite", "finite", "impulsive", "paper"]),
+    }
+
+
+def _attempt(inp: dict) -> str:
+    """Run one input: 'bad site' (rejected before the solver), 'input error' (rejected by the
+    solver), 'refused' (an infeasible plan), 'feasible'."""
+    config = SolverConfig(model=inp["model"])
+    try:
+        if inp["paper_case"]:
+            sol = solve_lip_depth(
+                inp["lip"],
+                -inp["z"],
+                MOTORS[inp["motor"]],
+                gravity_mps2=inp["g"],
+                angle_rad=inp["angle"],
+                far_wall_distance_m=inp["far"],
+                config=config,
+            )
+        else:
+            try:
+                site = LaunchSite(inp["x"], inp["z"])
+                geometry = PitGeometry(inp["lip"], max(abs(inp["z"]), 1e-3), inp["far"])
+            except InputError:
+                return "bad site"  # the constructors reject it: the solver is not reached
+            sol = solve(
+                site,
+                geometry,
+                MOTORS[inp["motor"]],
+                gravity_mps2=inp["g"],
+                angle_rad=inp["angle"],
+                config=config,
+            )
+    except InputError as exc:
+        text = str(exc)
+        assert text and "\n" not in text
+        assert any(w in text for w in INPUT_WORDS), f"InputError names no input: {text!r}"
+        return "input error"
+    assert isinstance(sol, LaunchSolution)
+    if not sol.feasible:
+        assert sol.reason, "an infeasible plan must say why"
+        return "refused"
+    assert not sol.reason
+    assert math.isfinite(sol.launch_speed_mps) and sol.launch_speed_mps > 0.0
+    assert math.isfinite(sol.spring_compression_m) and sol.stepper_target_microsteps > 0
+    return "feasible"
+
+
+@settings(max_examples=100, derandomize=True, database=None, deadline=None)
+@given(rng=st.randoms(use_true_random=False))
+def test_no_input_crashes(rng):
+    """Exploration: any input ends as InputError naming it, or a LaunchSolution that says why."""
+    event(_attempt(random_inputs(rng)))
+
+
+def test_no_input_crashes_on_a_fixed_sample():
+    """The same over a fixed seeded sample, which also shows the inputs reach the solver: most get
+    past the constructors, many get a plan, some are feasible, and the malformed ones are there."""
+    outcomes = [_attempt(random_inputs(random.Random(seed))) for seed in range(300)]
+    n = len(outcomes)
+    reached = n - outcomes.count("bad site")
+    solved = outcomes.count("refused") + outcomes.count("feasible")
+    assert reached >= 0.8 * n, f"only {reached} of {n} examples reached the solver"
+    assert solved >= 0.4 * n, f"only {solved} of {n} examples got a LaunchSolution"
+    assert outcomes.count("feasible") >= 0.1 * n and outcomes.count("input error") >= 0.1 * n
