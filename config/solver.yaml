@@ -5,7 +5,9 @@ trajectory_solver:
     motor: D12                     # name in config/motors/ or a path to a .eng file
     gravity_mps2: 1.62             # Moon (paper: 1.62 in the text, 1.625 in its notation table)
     launch_angle_deg: -1.0         # < 0 = auto (least arrival-time sensitivity that clears the lip)
-    scenario: ""                   # path to a config/scenarios/*.yaml; its geometry: section is the pit
+    scenario: ""                   # name in config/scenarios/ or a path to a scenario YAML; its geometry: is the pit
+    launcher_config: ""            # launcher YAML (LauncherParams); empty = config/launcher.yaml
+    bot_config: ""                 # bot YAML (BotParams); empty = config/bot.yaml
     lip_distance_m: 5.0            # used when no scenario is given (paper's d)
     floor_depth_m: 40.0
     far_wall_distance_m: 70.0

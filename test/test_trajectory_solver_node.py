@@ -1,10 +1,13 @@
 """trajectory_solver node: service round trip, latched topic, parameter validation."""
 
 import math
+from pathlib import Path
 
 import pytest
 
 from speer_launcher.common.errors import StartupError
+
+REPO = Path(__file__).resolve().parent.parent
 
 
 def _site(x, z, site_id=7):
@@ -71,6 +74,59 @@ def test_bad_parameters_fail_at_start(ros_context):
         TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("motor", value="Z99")])
     with pytest.raises(StartupError, match="gravity"):
         TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("gravity_mps2", value=-1.0)])
+    with pytest.raises(StartupError, match=r"scenario=.nowhere.*not found"):
+        TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("scenario", value="nowhere")])
+
+
+def test_launcher_and_bot_files_are_loaded_and_validated(ros_context, tmp_path):
+    """plan() used to solve with the dataclass defaults whatever config/launcher.yaml said."""
+    from rclpy.parameter import Parameter
+
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    text = (REPO / "config" / "launcher.yaml").read_text(encoding="utf-8")
+    assert "spring_efficiency: 0.92 " in text
+    lossy = tmp_path / "lossy_launcher.yaml"
+    lossy.write_text(text.replace("spring_efficiency: 0.92 ", "spring_efficiency: 0.80 "), encoding="utf-8")
+    heavy = tmp_path / "heavy_bot.yaml"
+    heavy.write_text("mass_kg: 1.2\nradius_m: 0.04\n", encoding="utf-8")
+    default = TrajectorySolverNode(context=ros_context)
+    tuned = TrajectorySolverNode(
+        context=ros_context, parameter_overrides=[Parameter("launcher_config", value=str(lossy))]
+    )
+    a = default.plan(_site(17.0, -40.0), math.radians(45.0))
+    b = tuned.plan(_site(17.0, -40.0), math.radians(45.0))
+    assert a.launch_speed_mps == pytest.approx(b.launch_speed_mps, rel=1e-3)  # the same coast ...
+    ratio = b.spring_compression_m / a.spring_compression_m  # ... from a lossier spring: eta x^2 ~ const
+    assert ratio == pytest.approx(math.sqrt(0.92 / 0.80), rel=0.01)
+    assert ratio > 1.06
+    assert a.bot_mass_kg == 1.0
+    heavy_node = TrajectorySolverNode(
+        context=ros_context, parameter_overrides=[Parameter("bot_config", value=str(heavy))]
+    )
+    assert heavy_node.plan(_site(17.0, -40.0), math.radians(45.0)).bot_mass_kg == 1.2
+    broken = tmp_path / "broken.yaml"
+    broken.write_text(text.replace("spring_efficiency: 0.92 ", "spring_efficiency: 1.5 "), encoding="utf-8")
+    with pytest.raises(StartupError, match=r"launcher_config=.*spring_efficiency"):
+        TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("launcher_config", value=str(broken))])
+    with pytest.raises(StartupError, match=r"bot_config=.*not found"):
+        TrajectorySolverNode(
+            context=ros_context, parameter_overrides=[Parameter("bot_config", value=str(tmp_path / "none.yaml"))]
+        )
+    rejected = tuned.set_parameters([Parameter("launcher_config", value=str(broken))])
+    assert not rejected[0].successful and "spring_efficiency" in rejected[0].reason
+
+
+def test_params_file_declares_exactly_the_node_parameters():
+    import yaml
+
+    from speer_launcher.nodes.trajectory_solver_node import SPECS
+
+    data = yaml.safe_load((REPO / "config" / "solver.yaml").read_text(encoding="utf-8"))
+    params = data["trajectory_solver"]["ros__parameters"]
+    assert set(params) == {s.name for s in SPECS}
+    for spec in SPECS:
+        assert type(params[spec.name]) is type(spec.default), spec.name
 
 
 def test_parameter_set_is_validated(ros_context, executor):
@@ -88,6 +144,13 @@ def test_parameter_set_is_validated(ros_context, executor):
     assert not low[0].successful and "stop_height_m" in low[0].reason
     hover = node.set_parameters([Parameter("stop_height_m", value=0.2), Parameter("model", value="finite")])
     assert all(r.successful for r in hover) and node.params["stop_height_m"] == 0.2
+    motor = node.set_parameters([Parameter("motor", value="Z99")])
+    assert not motor[0].successful and "motor='Z99'" in motor[0].reason and "D12" in motor[0].reason
+    scenario = node.set_parameters([Parameter("scenario", value="atlantis")])
+    assert not scenario[0].successful and "scenario='atlantis'" in scenario[0].reason
+    assert node.params["motor"] == "D12" and node.params["scenario"] == ""
+    good = node.set_parameters([Parameter("motor", value="SPEER_E30"), Parameter("scenario", value="paper_80m")])
+    assert all(r.successful for r in good) and node.geometry().floor_depth_m > 40.0
 
 
 def test_unplannable_site_answers_false_and_the_node_lives(ros_context, executor, spin_until, make_node):

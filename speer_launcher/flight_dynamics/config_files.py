@@ -49,6 +49,17 @@ def load_bot(path: str | Path = CONFIG_DIR / "bot.yaml") -> BotParams:
     return _build(BotParams, read_yaml(path), str(path))
 
 
+def scenario_path(name_or_path: str | Path, config_dir: str | Path = CONFIG_DIR) -> Path:
+    """A scenario YAML: an existing path, else `<config_dir>/scenarios/<name>.yaml`."""
+    spec = str(name_or_path).strip()
+    if not spec:
+        raise InputError("scenario: empty name")
+    p = Path(spec)
+    if p.is_file() or "/" in spec:
+        return p
+    return Path(config_dir) / "scenarios" / (spec if p.suffix in (".yaml", ".yml") else f"{spec}.yaml")
+
+
 def load_scenario_geometry(path: str | Path) -> tuple[PitGeometry, dict[str, Any]]:
     """(geometry, whole scenario mapping) from a scenario YAML's `geometry:` section."""
     data = read_yaml(path)

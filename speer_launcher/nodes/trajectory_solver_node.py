@@ -1,15 +1,16 @@
 """`trajectory_solver_node`: service `solve` (LandingSite in, LaunchSolution out) and topic
 `solution` (latched, the latest plan). Also solves every `landing_site` it hears.
 
-A thin rclpy shell over speer_launcher.flight_dynamics.solver: parameters (validated, with ranges)
-pick the model, motor, gravity and the pit, which comes from a scenario YAML's `geometry:` section
-when `scenario` is set, else from the lip/floor/far-wall parameters.
+A thin rclpy shell over speer_launcher.flight_dynamics.solver: parameters (validated, with ranges,
+at start and on set) pick the model, motor, gravity, the launcher and bot files and the pit, which
+comes from a scenario YAML's `geometry:` section when `scenario` is set, else from the
+lip/floor/far-wall parameters.
 """
 
 from __future__ import annotations
 
 import math
-from pathlib import Path
+from collections.abc import Callable
 from typing import Any
 
 from rclpy.node import Node
@@ -23,17 +24,70 @@ from speer_launcher.common.errors import StartupError
 from speer_launcher.common.node_main import run_node
 from speer_launcher.common.params import ParamSpec, declare
 from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics.config_files import load_scenario_geometry
-from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
+from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher, load_scenario_geometry, scenario_path
+from speer_launcher.flight_dynamics.motor import Motor, load_motor
+from speer_launcher.flight_dynamics.plan import (
+    BotParams,
+    InputError,
+    LauncherParams,
+    LaunchSite,
+    LaunchSolution,
+    PitGeometry,
+)
 from speer_launcher.flight_dynamics.solver import MODELS, SolverConfig, solve
+
+
+def motor_for(name: str) -> Motor:
+    return load_motor(name, config_dir() / "motors")
+
+
+def geometry_for(scenario: str) -> PitGeometry:
+    return load_scenario_geometry(scenario_path(scenario, config_dir()))[0]
+
+
+def launcher_for(path: str) -> LauncherParams:
+    return load_launcher(path or config_dir() / "launcher.yaml")
+
+
+def bot_for(path: str) -> BotParams:
+    return load_bot(path or config_dir() / "bot.yaml")
+
+
+def _loads(what: str, loader: Callable[[str], object], *, allow_empty: bool = False) -> Callable[[Any], str | None]:
+    """A ParamSpec check: None if loader(value) works, else the reason, naming the parameter."""
+
+    def check(value: Any) -> str | None:
+        if allow_empty and value == "":
+            return None
+        try:
+            loader(str(value))
+        except InputError as exc:
+            return f"{what}={value!r}: {exc}"
+        return None
+
+    return check
+
 
 SPECS = (
     ParamSpec("model", "finite", "solver model", choices=MODELS),
-    ParamSpec("motor", "D12", "motor name in config/motors or a .eng path"),
+    ParamSpec("motor", "D12", "motor name in config/motors or a .eng path", check=_loads("motor", motor_for)),
     ParamSpec("gravity_mps2", 1.62, "gravity magnitude, m/s^2", min_value=0.01, max_value=30.0),
     ParamSpec("launch_angle_deg", -1.0, "launch angle, deg; < 0 = auto", min_value=-1.0, max_value=89.0),
-    ParamSpec("scenario", "", "scenario YAML (path or name in config/scenarios); its geometry: is the pit"),
+    ParamSpec(
+        "scenario",
+        "",
+        "scenario YAML (path or name in config/scenarios); its geometry: is the pit",
+        check=_loads("scenario", geometry_for, allow_empty=True),
+    ),
+    ParamSpec(
+        "launcher_config",
+        "",
+        "launcher YAML (LauncherParams); empty = <config dir>/launcher.yaml",
+        check=_loads("launcher_config", launcher_for),
+    ),
+    ParamSpec(
+        "bot_config", "", "bot YAML (BotParams); empty = <config dir>/bot.yaml", check=_loads("bot_config", bot_for)
+    ),
     ParamSpec("lip_distance_m", 5.0, "near lip distance, m (no scenario)", min_value=0.1, max_value=500.0),
     ParamSpec("floor_depth_m", 40.0, "floor depth, m (no scenario)", min_value=0.1, max_value=2000.0),
     ParamSpec("far_wall_distance_m", 70.0, "far wall distance, m (no scenario)", min_value=0.2, max_value=2000.0),
@@ -116,8 +170,7 @@ class TrajectorySolverNode(Node):
         self.refusals = 0
         self.input_errors = 0
         self.latest: LaunchSolution | None = None
-        try:
-            load_motor(str(self.params["motor"]))
+        try:  # the checks above validated each file; the lip/floor/far-wall set must agree too
             self.geometry()
         except InputError as exc:
             raise StartupError(str(exc)) from None
@@ -131,10 +184,7 @@ class TrajectorySolverNode(Node):
     def geometry(self) -> PitGeometry:
         name = str(self.params["scenario"])
         if name:
-            path = Path(name)
-            if not path.is_file():
-                path = config_dir() / "scenarios" / (name if name.endswith(".yaml") else name + ".yaml")
-            return load_scenario_geometry(path)[0]
+            return geometry_for(name)
         return PitGeometry(
             lip_distance_m=float(self.params["lip_distance_m"]),
             floor_depth_m=float(self.params["floor_depth_m"]),
@@ -154,14 +204,16 @@ class TrajectorySolverNode(Node):
             max_touchdown_speed_mps=float(p["max_touchdown_speed_mps"]),
             stop_height_m=float(p["stop_height_m"]),
         )
-        if math.isnan(angle_rad):
+        if math.isnan(angle_rad):  # the request leaves the angle to the parameters
             angle_rad = math.radians(float(p["launch_angle_deg"])) if float(p["launch_angle_deg"]) >= 0 else math.nan
         return solve(
             site_from_msg(site),
             self.geometry(),
-            load_motor(str(p["motor"])),
+            motor_for(str(p["motor"])),
             gravity_mps2=float(p["gravity_mps2"]),
             angle_rad=None if math.isnan(angle_rad) else angle_rad,
+            bot=bot_for(str(p["bot_config"])),
+            launcher=launcher_for(str(p["launcher_config"])),
             config=config,
         )
 
