@@ -76,6 +76,8 @@ def launcher_overrides(items: list[str]) -> dict[str, float]:
 
 def _fmt(d: dict[str, Any], indent: str = "") -> str:
     ts, le = d["touchdown_speed_mps"], d["landing_error_m"]
+    bc = d["bot_clock"]
+    ce = bc["error_ms"]
 
     def f(v: float | None) -> str:
         return "n/a" if v is None else f"{v:.3f}"
@@ -84,7 +86,9 @@ def _fmt(d: dict[str, Any], indent: str = "") -> str:
         f"{indent}landed (<= 2 m/s) {d['landed_fraction']:.3f}   soft (< 1 m/s) {d['soft_fraction']:.3f}   "
         f"feasible {d['feasible_fraction']:.3f}\n"
         f"{indent}touchdown speed p50 {f(ts['p50'])}  p95 {f(ts['p95'])}  max {f(ts['max'])} m/s\n"
-        f"{indent}landing error p50 {f(le['p50'])}  p95 {f(le['p95'])} m"
+        f"{indent}landing error p50 {f(le['p50'])}  p95 {f(le['p95'])} m\n"
+        f"{indent}bot clock (IMU at {bc['odr_hz']:g} Hz, detected tube exit - true): mean {f(ce['mean'])}  "
+        f"sigma {f(ce['sigma'])} ms, launch not detected {bc['launch_not_detected']}"
     )
 
 

@@ -27,7 +27,9 @@ from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import baseline, scenario
+from speer_sim.bot_timing import BotTimingParams, IgnitionCorrection, detect_launch, ignition_after_exit_s
 from speer_sim.flight import FlightConfig, FlightResult, fly
+from speer_sim.imu_model import G0
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
 from speer_sim.spin_transfer import body_rates, loading_attitude
 from speer_sim.spring_launch import launch
@@ -50,6 +52,16 @@ class Draws:
     slip1: FloatArray
     launch_angle_err_rad: FloatArray
     roll_err_rad: FloatArray
+    imu_phase: FloatArray  # bot IMU's first sample after the latch opens, in sample periods [0, 1)
+    accel_bias_mps2: FloatArray  # (N, 3) bot accelerometer bias, body axes
+    imu_seed: int  # the bot IMU's white noise
+
+    @classmethod
+    def none(cls, n: int) -> Draws:
+        """No noise drawn: launcher exact, IMU without bias sampling in phase with the latch (its white
+        noise at the hardware floor and its quantization remain, seeded)."""
+        z = np.zeros(n)
+        return cls(z, z, np.ones(n), z, z, z, z, z, z, np.zeros((n, 3)), 0)
 
     @classmethod
     def draw(cls, sc: scenario.Scenario, n: int, rng: np.random.Generator) -> Draws:
@@ -63,6 +75,9 @@ class Draws:
             slip1=rng.normal(0.0, nz.wheel_slip_rel, n),
             launch_angle_err_rad=rng.normal(0.0, math.radians(nz.launch_angle_deg), n),
             roll_err_rad=rng.normal(0.0, math.radians(nz.cone_phase_deg), n),
+            imu_phase=rng.uniform(0.0, 1.0, n),
+            accel_bias_mps2=rng.normal(0.0, nz.accel_bias_mg * 1e-3 * G0, (n, 3)),
+            imu_seed=int(rng.integers(2**31)),
         )
 
 
@@ -75,6 +90,8 @@ class FlownBatch:
     landing_error_m: FloatArray
     spin_axis_error_rad: FloatArray
     launch_speed_mps: FloatArray
+    clock_error_s: FloatArray  # bot's detected tube exit - true separation; NaN: no launch detected
+    timing: BotTimingParams
 
 
 @dataclass
@@ -215,10 +232,15 @@ def fly_plans(
     d: Draws,
     truth: Truth | None = None,
     cfg: FlightConfig | None = None,
+    timing: BotTimingParams | None = None,
+    correction: IgnitionCorrection | None = None,
 ) -> FlownBatch:
     """Fly every feasible plan in the true world (truth: default the scenario's); infeasible runs
-    fly nothing and count as failed. Only the plan's commands are read, never its bot or launcher."""
+    fly nothing and count as failed. Only the plan's commands are read, never its bot or launcher.
+    The bot ignites on its own IMU-detected clock (bot_timing.py; timing: default the scenario's;
+    correction: the bot issue's launch-speed correction hook, none by default)."""
     tr = truth if truth is not None else sc.truth
+    bt = timing if timing is not None else sc.bot_timing
     lt = tr.launcher
     n = len(plans)
     feasible = np.array([p is not None and p.feasible for p in plans])
@@ -228,8 +250,9 @@ def fly_plans(
     err = np.full(n, np.nan)
     axis_err = np.full(n, np.nan)
     v0s = np.full(n, np.nan)
+    clock = np.full(n, np.nan)
     if m == 0:
-        return FlownBatch(plans, feasible, FlightResult.unflown(n), speed, err, axis_err, v0s)
+        return FlownBatch(plans, feasible, FlightResult.unflown(n), speed, err, axis_err, v0s, clock, bt)
     ps: list[LaunchSolution] = [p for p in (plans[i] for i in idx) if p is not None]
     # commands, limited by the real actuators (cable travel, servo speed)
     theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]
@@ -238,7 +261,7 @@ def fly_plans(
     w = np.clip(np.array([p.wheel_speeds_radps for p in ps]), -lt.wheel_max_speed_radps, lt.wheel_max_speed_radps)
     eta = lt.spring_efficiency * d.efficiency_factor[idx]
     mass = np.full(m, tr.bot.mass_kg)
-    stroke = launch(tr.spring(), compression, eta, theta, mass, sc.gravity_mps2)
+    stroke = launch(tr.spring(), compression, eta, theta, mass, sc.gravity_mps2, record_pulse=True)
     v0 = stroke.speed_mps
     az = sc.launcher_pose.azimuth_rad
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
@@ -250,11 +273,18 @@ def fly_plans(
     q0 = quat_mul(q0, quat_exp(np.array([0.0, 0.0, 1.0]) * d.roll_err_rad[idx][:, None]))
     q0 = quat_mul(q0, quat_exp(w_b * d.release_err_s[idx][:, None]))
     state = BodyState(p=np.zeros((m, 3)), v=dirn * v0[:, None], q=q0, w_b=w_b, m=mass.copy())
-    t_ign = np.array([p.ignition_time_s for p in ps])
-    res = fly(state, t_ign, sc.motor, sc.gravity_mps2, sc.terrain(), cfg, bot_radius_m=tr.bot.radius_m)
+    rng_imu = np.random.default_rng(d.imu_seed)
+    det = detect_launch(
+        stroke, theta, az, q0, w_b, sc.gravity_mps2, bt, sc.noise, d.imu_phase[idx], d.accel_bias_mps2[idx], rng_imu
+    )
+    t_ign = ignition_after_exit_s(np.array([p.ignition_time_s for p in ps]), det, correction)
+    # a bot that never detects its launch never ignites (inhibit): flown, then counted as failed
+    t_fly = np.where(det.launch_detected, t_ign, 0.0)
+    res = fly(state, t_fly, sc.motor, sc.gravity_mps2, sc.terrain(), cfg, bot_radius_m=tr.bot.radius_m)
     tx, ty, _tz = sc.target_point()
     speed[idx] = res.speed_mps
-    speed[idx[~res.touched]] = np.nan
+    speed[idx[~(res.touched & det.launch_detected)]] = np.nan
+    clock[idx] = det.exit_error_s
     err[idx] = np.hypot(res.p[:, 0] - tx, res.p[:, 1] - ty)
     a = np.stack(
         [np.cos([p.thrust_axis_rad for p in ps]), np.zeros(m), np.sin([p.thrust_axis_rad for p in ps])], axis=-1
@@ -271,7 +301,7 @@ def fly_plans(
     full.q[idx] = res.q
     full.m[idx] = res.m
     full.ignition_s[idx] = res.ignition_s
-    return FlownBatch(plans, feasible, full, speed, err, axis_err, v0s)
+    return FlownBatch(plans, feasible, full, speed, err, axis_err, v0s, clock, bt)
 
 
 def run(
@@ -349,6 +379,26 @@ def _stats(b: FlownBatch) -> dict[str, Any]:
         },
         "landing_error_m": {"p50": q(err, 50), "p95": q(err, 95)},
         "infeasible_reasons": reasons,
+        "bot_clock": _clock_stats(b),
+    }
+
+
+def _clock_stats(b: FlownBatch) -> dict[str, Any]:
+    """The bot's IMU-detected time zero against the true tube exit (its whole ignition timing error
+    before the bot issue's launch-speed correction)."""
+    flown = b.feasible
+    e = b.clock_error_s[flown & ~np.isnan(b.clock_error_s)] * 1e3
+    return {
+        "odr_hz": b.timing.odr_hz,
+        "launch_threshold_mps2": b.timing.launch_threshold_mps2,
+        "exit_threshold_mps2": b.timing.exit_threshold_mps2,
+        "error_ms": {
+            "mean": float(np.mean(e)) if e.size else None,
+            "sigma": float(np.std(e)) if e.size else None,
+            "min": float(np.min(e)) if e.size else None,
+            "max": float(np.max(e)) if e.size else None,
+        },
+        "launch_not_detected": int(np.sum(flown & np.isnan(b.clock_error_s))),
     }
 
 

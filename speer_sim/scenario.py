@@ -3,7 +3,7 @@
 Top-level keys shared with the solver node: name, description, gravity_mps2, motor, geometry
 (exactly PitGeometry's fields). The simulator's own: target, terrain, sun, noise, launcher_pose and
 truth (the real bot and launcher: config/bot.yaml and config/launcher.yaml with these fields
-overridden, see truth.py).
+overridden, see truth.py) and bot_timing (the bot's IMU launch detection, see bot_timing.py).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import yaml
 from speer_launcher.flight_dynamics import motor as _motor
 from speer_launcher.flight_dynamics.motor import Motor
 from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
+from speer_sim.bot_timing import BotTimingError, BotTimingParams
 from speer_sim.noise import NoiseError, NoiseModel
 from speer_sim.terrain import Terrain, TerrainSpec
 from speer_sim.thrust import ThrustCurve, from_motor
@@ -65,6 +66,7 @@ class Scenario:
     noise: NoiseModel
     launcher_pose: LauncherPose
     truth: Truth  # the hardware the world flies (never the planner's copy)
+    bot_timing: BotTimingParams  # the bot's IMU launch detection (bot_timing.py)
 
     def terrain(self) -> Terrain:
         return _terrain_cache(self.terrain_spec)
@@ -171,6 +173,7 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
             "noise",
             "launcher_pose",
             "truth",
+            "bot_timing",
         },
     )
     for key in ("name", "gravity_mps2", "motor", "geometry", "target", "terrain", "sun"):
@@ -326,6 +329,12 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         raise ScenarioError(src, f"truth.{exc.field}", exc.reason) from exc
     except InputError as exc:  # config/bot.yaml or config/launcher.yaml itself is bad
         raise ScenarioError(src, "truth", str(exc)) from exc
+    bt = _section(src, data, "bot_timing", required=False)
+    _check_keys(src, bt, "bot_timing", {"odr_hz", "launch_threshold_mps2", "exit_threshold_mps2"})
+    try:
+        bot_timing = BotTimingParams(**{k: _num(src, f"bot_timing.{k}", v) for k, v in bt.items()})
+    except BotTimingError as exc:
+        raise ScenarioError(src, f"bot_timing.{exc.field}", exc.reason) from exc
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ScenarioError(src, "description", "must be a string")
@@ -345,4 +354,5 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         noise=noise,
         launcher_pose=pose,
         truth=truth,
+        bot_timing=bot_timing,
     )

@@ -17,14 +17,20 @@ from speer_launcher.flight_dynamics.plan import BotParams, LauncherParams
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import montecarlo as mc
 from speer_sim import scenario
+from speer_sim.bot_timing import LaunchDetection
 from speer_sim.rigid_body import quat_conj, quat_mul, quat_rotate
 from speer_sim.spin_transfer import body_rates
 from speer_sim.spring_launch import launch
 
 
 def _quiet(n: int) -> mc.Draws:
-    z = np.zeros(n)
-    return mc.Draws(z, z, np.ones(n), z, z, z, z, z)
+    return mc.Draws.none(n)
+
+
+def _perfect_clock(det: LaunchDetection) -> np.ndarray:
+    """Through the bot's correction hook: ignite exactly the plan's time after the true tube exit
+    (for the tests of plan against physics; the bot's own clock reads ~0.6 ms early, see below)."""
+    return -det.exit_error_s
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +83,7 @@ def test_noiseless_calibrated_plan_lands_as_predicted(calibrated) -> None:  # ty
     plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=cal)
     p = plans[0]
     assert p is not None and p.feasible, p
-    b = mc.fly_plans(sc, plans, _quiet(1))
+    b = mc.fly_plans(sc, plans, _quiet(1), correction=_perfect_clock)
     assert b.launch_speed_mps[0] == pytest.approx(p.launch_speed_mps, rel=3e-5)
     assert b.result.t_s[0] > p.ignition_time_s + p.burn_time_s
     assert abs(b.result.v[0, 1]) < 0.01  # out of plane: was -0.31 m/s before contact was planned
@@ -107,7 +113,7 @@ def test_negative_spin_plan_flies_reversed_and_lands_as_softly(calibrated) -> No
         w_i = quat_rotate(q0, body_rates(w0, w1, 0.0, 0.0, sc.truth.bot.radius_m, sc.truth.launcher.wheel_radius_m)[0])
         a = np.array([math.cos(p.thrust_axis_rad), 0.0, math.sin(p.thrust_axis_rad)])
         assert float(w_i @ a) == pytest.approx(p.spin_rate_radps, rel=1e-9)  # spin along a, signed
-        b = mc.fly_plans(sc, plans, _quiet(1))
+        b = mc.fly_plans(sc, plans, _quiet(1), correction=_perfect_clock)
         assert abs(b.result.v[0, 1]) < 0.01
         flown[direction] = float(b.touchdown_speed_mps[0])
     assert flown[-1] < 0.1

@@ -37,3 +37,5 @@ launcher_pose: {exit_height_m: 0.5, azimuth_deg: 0.0, camera_offset_m: [0.0, 0.0
 # The hardware the world flies: config/bot.yaml + config/launcher.yaml with any field overridden
 # here, e.g. {bot: {mass_kg: 1.05}, launcher: {spring_efficiency: 0.90}} (speer_sim/truth.py).
 truth: {}
+# The bot's IMU-timed clock (speer_sim/bot_timing.py): LSM6DSOX ODR, launch and tube-exit thresholds.
+bot_timing: {odr_hz: 1660.0, launch_threshold_mps2: 50.0, exit_threshold_mps2: 10.0}
