@@ -32,6 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="launch angle: auto for the nominal site, or auto per noisy measurement",
     )
     parser.add_argument("--no-baseline", action="store_true", help="skip the paper-rule baseline")
+    parser.add_argument(
+        "--require-line-of-sight",
+        action="store_true",
+        help="count runs whose rangefinder ray is blocked short of the site as failed "
+        "(default: the site is known some other way)",
+    )
     parser.add_argument("--json", action="store_true", help="print the JSON summary")
     parser.add_argument("--plot", default=None, help="write a PNG of the results here")
     parser.add_argument(
@@ -92,6 +98,20 @@ def _fmt(d: dict[str, Any], indent: str = "") -> str:
     )
 
 
+def _fmt_los(los: dict[str, Any], indent: str = "") -> str:
+    hit = "nothing" if los["nominal_hit_m"] is None else f"terrain at {los['nominal_hit_m']:.2f} m"
+    state = "BLOCKED" if los["nominal_blocked"] else "clear"
+    counted = (
+        "counted as failed (--require-line-of-sight)"
+        if los["required"]
+        else "not counted: the numbers assume the site known some other way (--require-line-of-sight)"
+    )
+    return (
+        f"{indent}line of sight: nominal site {state} (the ray meets {hit}; the site is {los['site_range_m']:.2f} m "
+        f"away); blocked in {los['blocked_fraction']:.3f} of runs, {counted}"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     if args.runs < 1:
         print("speer montecarlo: --runs must be >= 1", file=sys.stderr)
@@ -107,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
             with_baseline=not args.no_baseline,
             angle_mode="nominal" if args.angle == "nominal" else "per-run",
             hardware=overrides,
+            require_line_of_sight=args.require_line_of_sight,
             solver=solver,
         )
     except (scenario.ScenarioError, InputError) as exc:
@@ -127,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
             f"Monte Carlo {summ['scenario']}: {summ['runs']} runs, seed {summ['seed']}, {summ['runs_per_s']:.0f} runs/s"
         )
         print(_fmt(summ, "  "))
+        print(_fmt_los(summ["line_of_sight"], "  "))
         if "baseline" in summ:
             print(f"  baseline: {summ['baseline']['rule']}")
             print(_fmt(summ["baseline"], "    "))

@@ -30,6 +30,7 @@ from speer_sim import baseline, scenario
 from speer_sim.bot_timing import BotTimingParams, IgnitionCorrection, detect_launch, ignition_after_exit_s
 from speer_sim.flight import FlightConfig, FlightResult, fly
 from speer_sim.imu_model import G0
+from speer_sim.raycast import cast
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
 from speer_sim.spin_transfer import body_rates, loading_attitude
 from speer_sim.spring_launch import launch
@@ -104,6 +105,8 @@ class MonteCarloResult:
     wall_time_s: float
     solve_time_s: float
     fly_time_s: float
+    los: LineOfSight
+    require_line_of_sight: bool = False
     notes: list[str] = field(default_factory=list)
 
 
@@ -120,8 +123,10 @@ def bot_params() -> BotParams:
 def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
     """Noisy (range, elevation) of the nominal site for each run, from the rangefinder's origin.
 
-    The truth is the straight line to the site (see the report: from a sensor at the lip's height a
-    floor site is hidden behind the lip, so a real line of sight needs a mast; raycast.py shows it).
+    The model is the straight line to the site, whether or not the rangefinder could see it: from
+    a sensor at the tube exit a floor site is hidden behind the lip (a real line of sight needs a
+    mast, ~17 m on test_pit_40m). line_of_sight() reports that honestly, and
+    run(require_line_of_sight=True) counts the blocked runs as failed.
     """
     x, y, z = sc.target_point()
     o = np.array(sc.launcher_pose.rangefinder_offset_m)
@@ -129,6 +134,44 @@ def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
     r_true = math.sqrt(dx * dx + dy * dy + dz * dz)
     el_true = math.atan2(dz, math.hypot(dx, dy))
     return r_true + d.range_err_m, el_true + d.elevation_err_rad
+
+
+LOS_TOLERANCE_M = 1.0  # a ray stopping this much short of the site is blocked, not grazing the floor
+LOS_NOTE = (
+    "line of sight: the measurement model is the straight line to the site; the rangefinder's ray at "
+    "each run's elevation is also cast into the terrain. Blocked = it hits something more than "
+    f"{LOS_TOLERANCE_M:g} m short of the site (the lip hides the floor from a sensor at the tube exit). "
+    "Default numbers: the site known some other way; --require-line-of-sight counts blocked runs as failed."
+)
+
+
+@dataclass
+class LineOfSight:
+    site_range_m: float  # straight line from the rangefinder to the nominal site
+    nominal_hit_m: float  # first terrain hit along that line (inf: none)
+    nominal_blocked: bool
+    blocked: NDArray[np.bool_]  # (N,) each run's measured ray stops short of the site
+
+    @property
+    def blocked_fraction(self) -> float:
+        return float(np.mean(self.blocked)) if self.blocked.size else 0.0
+
+
+def line_of_sight(sc: scenario.Scenario, elevations_rad: FloatArray) -> LineOfSight:
+    """Cast the nominal line and every run's measured ray (site azimuth, noisy elevation)."""
+    x, y, z = sc.target_point()
+    o = np.array(sc.launcher_pose.rangefinder_offset_m, dtype=float)
+    los = np.array([x, y, z]) - o
+    r_site = float(np.linalg.norm(los))
+    terrain = sc.terrain()
+    max_r = r_site + 10.0 * LOS_TOLERANCE_M
+    hit0 = float(cast(terrain, o, (los / r_site)[None, :], max_r)[0])
+    az = math.atan2(los[1], los[0])
+    el = np.asarray(elevations_rad, dtype=float)
+    dirs = np.stack([np.cos(el) * math.cos(az), np.cos(el) * math.sin(az), np.sin(el)], axis=-1)
+    hits = cast(terrain, o, dirs, max_r) if el.size else np.zeros(0)
+    short = r_site - LOS_TOLERANCE_M
+    return LineOfSight(r_site, hit0, hit0 < short, hits < short)
 
 
 # --- planning (worker processes) -----------------------------------------------------------------
@@ -316,11 +359,13 @@ def run(
     solver: SolverConfig | None = None,
     bot: BotParams | None = None,
     hardware: dict[str, float] | None = None,
+    require_line_of_sight: bool = False,
 ) -> MonteCarloResult:
     """launcher, bot: what the planner is told (default config/launcher.yaml, config/bot.yaml);
     the world flies the scenario's truth. hardware: LauncherParams fields of the launcher as built
     (`--set`), applied to the planner's launcher and to the truth alike. solver: solver options for
-    both plans (each plan's model is set here)."""
+    both plans (each plan's model is set here). require_line_of_sight: runs whose rangefinder ray is
+    blocked short of the site count as failed (default: the site is known some other way)."""
     t0 = time.perf_counter()
     sc = scenario.load(scenario_name)
     hw = dict(hardware or {})
@@ -329,6 +374,7 @@ def run(
     rng = np.random.default_rng(seed)
     d = Draws.draw(sc, runs, rng)
     ranges, elevs = measure(sc, d)
+    los = line_of_sight(sc, elevs)
     notes: list[str] = []
     angle = nominal_angle(sc, launcher=lp, config=solver, bot=bot) if angle_mode == "nominal" else None
     if angle_mode == "nominal":
@@ -348,12 +394,16 @@ def run(
     fin = fly_plans(sc, plans, d, truth, cfg)
     base = fly_plans(sc, base_plans, d, truth, cfg) if with_baseline else None
     t_fly = time.perf_counter() - tf
-    return MonteCarloResult(sc.name, runs, seed, fin, base, time.perf_counter() - t0, t_solve, t_fly, notes)
+    wall = time.perf_counter() - t0
+    return MonteCarloResult(sc.name, runs, seed, fin, base, wall, t_solve, t_fly, los, require_line_of_sight, notes)
 
 
-def _stats(b: FlownBatch) -> dict[str, Any]:
+def _stats(b: FlownBatch, failed: NDArray[np.bool_] | None = None) -> dict[str, Any]:
+    """failed: runs counted as failed whatever they flew (blocked line of sight when required)."""
     n = b.touchdown_speed_mps.size
     sp = np.where(np.isnan(b.touchdown_speed_mps), np.inf, b.touchdown_speed_mps)
+    if failed is not None:
+        sp = np.where(failed, np.inf, sp)
     finite_sp = b.touchdown_speed_mps[~np.isnan(b.touchdown_speed_mps)]
     err = b.landing_error_m[~np.isnan(b.landing_error_m)]
 
@@ -404,13 +454,22 @@ def _clock_stats(b: FlownBatch) -> dict[str, Any]:
 
 def summary(r: MonteCarloResult) -> dict[str, Any]:
     out: dict[str, Any] = {"scenario": r.scenario, "seed": r.seed}
-    out.update(_stats(r.finite))
+    failed = r.los.blocked if r.require_line_of_sight else None
+    out.update(_stats(r.finite, failed))
+    out["line_of_sight"] = {
+        "nominal_blocked": r.los.nominal_blocked,
+        "nominal_hit_m": r.los.nominal_hit_m if math.isfinite(r.los.nominal_hit_m) else None,
+        "site_range_m": r.los.site_range_m,
+        "blocked_fraction": r.los.blocked_fraction,
+        "required": r.require_line_of_sight,
+        "note": LOS_NOTE,
+    }
     out["runs_per_s"] = r.runs / r.wall_time_s if r.wall_time_s > 0 else None
     out["wall_time_s"] = r.wall_time_s
     out["solve_time_s"] = r.solve_time_s
     out["fly_time_s"] = r.fly_time_s
     if r.baseline is not None:
-        b = _stats(r.baseline)
+        b = _stats(r.baseline, failed)
         b["rule"] = baseline.RULE
         out["baseline"] = b
     out["notes"] = r.notes

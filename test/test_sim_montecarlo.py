@@ -296,3 +296,40 @@ def test_release_jitter_leaves_its_phase_error(nominal) -> None:  # type: ignore
     dt_td = float(late.result.t_s[0] - on_time.result.t_s[0])
     assert angle == pytest.approx(float(np.linalg.norm(w_b)) * (0.02 + dt_td), rel=1e-6)
     assert angle > math.radians(4.0)
+
+
+def test_line_of_sight_is_reported_and_can_be_required(capsys: pytest.CaptureFixture[str]) -> None:
+    """From the tube exit the lip hides the floor site: every run's ray is blocked. By default the
+    numbers are the 'site known some other way' case; --require-line-of-sight fails those runs."""
+    argv = ["montecarlo", "--scenario", "test_pit_40m", "--runs", "16", "--seed", "3", "--workers", "1", "--json"]
+    assert main(argv) == 0
+    free = json.loads(capsys.readouterr().out)
+    los = free["line_of_sight"]
+    assert los["nominal_blocked"] is True and los["blocked_fraction"] == 1.0 and los["required"] is False
+    assert los["nominal_hit_m"] < 10.0 < los["site_range_m"]
+    assert "--require-line-of-sight" in los["note"]
+    assert free["landed_fraction"] > 0.0
+    assert main([*argv, "--require-line-of-sight"]) == 0
+    strict = json.loads(capsys.readouterr().out)
+    assert strict["line_of_sight"]["required"] is True
+    assert strict["landed_fraction"] == strict["soft_fraction"] == 0.0
+    assert strict["baseline"]["landed_fraction"] == 0.0
+    assert strict["touchdown_speed_mps"] == free["touchdown_speed_mps"]  # the same flights, judged
+    assert main([*argv[:-1], "--no-baseline"]) == 0
+    assert "line of sight: nominal site BLOCKED" in capsys.readouterr().out
+
+
+def test_a_rangefinder_on_a_mast_sees_the_site(tmp_path: Path) -> None:
+    """17.5 m above the tube exit the line to the site clears the lip: nothing is blocked and
+    requiring line of sight changes nothing."""
+    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data["launcher_pose"]["rangefinder_offset_m"] = [0.0, 0.0, 17.5]
+    path = tmp_path / "mast.yaml"
+    path.write_text(yaml.safe_dump(data))
+    sc = scenario.load(str(path))
+    los = mc.line_of_sight(sc, mc.measure(sc, _quiet(1))[1])
+    assert not los.nominal_blocked and los.nominal_hit_m == pytest.approx(los.site_range_m, abs=0.3)
+    free = mc.summary(mc.run(str(path), 12, seed=4, workers=1, with_baseline=False))
+    strict = mc.summary(mc.run(str(path), 12, seed=4, workers=1, with_baseline=False, require_line_of_sight=True))
+    assert strict["line_of_sight"]["blocked_fraction"] == 0.0
+    assert strict["landed_fraction"] == free["landed_fraction"] > 0.0
