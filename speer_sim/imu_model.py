@@ -48,6 +48,7 @@ class ImuTruth:
     touchdown_s: float
     gravity_mps2: float
     offset_m: FloatArray  # (3,) IMU position in the body frame
+    azimuth_rad: float = 0.0  # the launcher's azimuth (tube direction left of +x)
 
     def attitude(self, t: FloatArray) -> FloatArray:
         return quat_mul(np.broadcast_to(self.q0, (t.size, 4)), quat_exp(self.w_b[None, :] * t[:, None]))
@@ -58,7 +59,10 @@ class ImuTruth:
         q = self.attitude(np.minimum(t, self.touchdown_s))
         up = np.array([0.0, 0.0, self.gravity_mps2])
         f_in = np.broadcast_to(up, (t.size, 3)).copy()  # at rest: reaction to gravity
-        tube = np.array([math.cos(self.launch_angle_rad), 0.0, math.sin(self.launch_angle_rad)])
+        ce = math.cos(self.launch_angle_rad)
+        tube = np.array(
+            [ce * math.cos(self.azimuth_rad), ce * math.sin(self.azimuth_rad), math.sin(self.launch_angle_rad)]
+        )
         in_stroke = (t >= -self.stroke_time_s) & (t < 0.0)
         if in_stroke.any():
             a = np.interp(t[in_stroke] + self.stroke_time_s, self.pulse_t_s, self.pulse_accel_mps2, right=0.0)

@@ -24,6 +24,15 @@ from speer_sim.truth import Truth
 FloatArray = NDArray[np.float64]
 
 
+class ActuatorEventError(ValueError):
+    """An actuator event the world refuses (non-finite or out-of-range value); nothing changes."""
+
+
+def _finite(event: str, values: FloatArray | tuple[float, ...]) -> None:
+    if not np.all(np.isfinite(np.asarray(values, dtype=float))):
+        raise ActuatorEventError(f"{event}: non-finite value in {list(values)}")
+
+
 @dataclass
 class BotTruth:
     t_s: float
@@ -51,24 +60,34 @@ class SimWorld:
         self.release_t: float | None = None
         self.ignite_t: float | None = None
         self._flight: FlightResult | None = None
+        self._run: dict[str, FloatArray] | None = None  # the recorded flight, unpacked once per flight
         self._state0: BodyState | None = None
         self._imu: ImuTruth | None = None
 
     # --- actuator events ---------------------------------------------------------------------
+    # Each raises ActuatorEventError (a ValueError) on a non-finite or impossible value and then
+    # leaves the world unchanged.
     def set_elevation(self, rad: float) -> None:
+        _finite("elevation", (rad,))
         self.elevation_rad = float(rad)
 
     def set_preload(self, m: float) -> None:
+        _finite("preload", (m,))
         if not 0.0 <= m <= self.lp.max_compression_m:
-            raise ValueError(f"preload {m} m outside [0, {self.lp.max_compression_m}]")
+            raise ActuatorEventError(f"preload {m} m outside [0, {self.lp.max_compression_m}]")
         self.compression_m = float(m)
 
     def set_wheels(self, w0: float, w1: float) -> None:
+        _finite("wheels", (w0, w1))
         self.wheels = (float(w0), float(w1))
 
     def load_attitude(self, q_wxyz: FloatArray) -> None:
         q = np.asarray(q_wxyz, dtype=float)
-        self.q_load = q / np.linalg.norm(q)
+        _finite("attitude", q)
+        norm = float(np.linalg.norm(q))
+        if norm < 1e-9:
+            raise ActuatorEventError("attitude: zero quaternion")
+        self.q_load = q / norm
 
     def release(self, t_now: float) -> None:
         """Latch opens at t_now: the stroke runs (noisy efficiency), the bot leaves the tube."""
@@ -88,12 +107,12 @@ class SimWorld:
         slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2)
         r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
         w_b = body_rates(self.wheels[0], self.wheels[1], slips[0], slips[1], r_bot, r_wheel)
-        th = self.elevation_rad
+        th, az = self.elevation_rad, self.sc.launcher_pose.azimuth_rad
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
         self.release_t = t_now + self.stroke_s  # separation instant (flight t = 0)
         q0 = quat_mul(self.q_load[None, :], quat_exp(w_b * self.stroke_s))
-        v = np.array([[v0 * math.cos(th), 0.0, v0 * math.sin(th)]])
+        v = v0 * np.array([[math.cos(th) * math.cos(az), math.cos(th) * math.sin(az), math.sin(th)]])
         self._state0 = BodyState(np.zeros((1, 3)), v, q0, w_b, np.full(1, self.truth.bot.mass_kg))
         self._pulse = (st.pulse_t_s, st.pulse_accel_mps2[0])
         self._fly(None)
@@ -117,6 +136,8 @@ class SimWorld:
             FlightConfig(record=True, coast_step_s=0.01, burn_step_s=0.005),
             bot_radius_m=self.truth.bot.radius_m,
         )
+        assert self._flight.trajectory is not None
+        self._run = self._flight.trajectory.run(0)
         self._imu = ImuTruth(
             self._state0.q[0],
             self._state0.w_b[0],
@@ -130,6 +151,7 @@ class SimWorld:
             float(self._flight.t_s[0]),
             self.sc.gravity_mps2,
             np.zeros(3),
+            self.sc.launcher_pose.azimuth_rad,
         )
 
     # --- truth queries -----------------------------------------------------------------------
@@ -141,8 +163,8 @@ class SimWorld:
         fr = self._flight
         if tf >= fr.t_s[0]:
             return BotTruth(t_now, "landed", fr.p[0].copy(), np.zeros(3), fr.q[0].copy(), np.zeros(3))
-        assert fr.trajectory is not None
-        run = fr.trajectory.run(0)
+        run = self._run
+        assert run is not None
         k = int(np.clip(np.searchsorted(run["t"], tf) - 1, 0, run["t"].size - 2))
         t0, t1 = run["t"][k], run["t"][k + 1]
         u = (tf - t0) / max(t1 - t0, 1e-12)
@@ -166,6 +188,8 @@ class SimWorld:
         """Range along a unit ray to the terrain (inf when nothing is hit within max_range_m)."""
         return cast_one(self.sc.terrain(), origin, direction, max_range_m)
 
-    def range_truth(self, azimuth_rad: float = 0.0) -> float:
+    def range_truth(self, azimuth_rad: float | None = None) -> float:
+        """Range along the launcher's boresight (default azimuth: the launcher's)."""
         o = np.array(self.sc.launcher_pose.rangefinder_offset_m)
-        return cast_one(self.sc.terrain(), o, boresight(self.elevation_rad, azimuth_rad))
+        az = self.sc.launcher_pose.azimuth_rad if azimuth_rad is None else azimuth_rad
+        return cast_one(self.sc.terrain(), o, boresight(self.elevation_rad, az))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +17,10 @@ from speer_sim.faults import FaultConfig, FaultInjector
 from speer_sim.imu_model import G0, ImuModel, ImuSpec, ImuTruth
 from speer_sim.noise import NoiseError, NoiseModel
 from speer_sim.raycast import boresight, cast_one
+from speer_sim.rigid_body import quat_rotate
 from speer_sim.spring_launch import SpringParams, launch
 from speer_sim.thrust import d12
+from speer_sim.world import ActuatorEventError, SimWorld
 
 NAMES = ("paper_80m", "marius_hills", "mare_tranquillitatis", "test_pit_40m")
 
@@ -186,3 +189,42 @@ def test_fault_knobs() -> None:
     assert len(g.corrupt(b"12.34\r\n")) == 10
     with pytest.raises(ValueError, match="dropout_prob"):
         FaultConfig(dropout_prob=2.0)
+
+
+def test_sim_world_refuses_non_finite_actuator_values() -> None:
+    w = SimWorld(scenario.load("test_pit_40m"))
+    for call in (
+        lambda: w.set_elevation(math.nan),
+        lambda: w.set_wheels(1.0, math.inf),
+        lambda: w.set_preload(math.nan),
+        lambda: w.load_attitude(np.array([math.nan, 0.0, 0.0, 1.0])),
+        lambda: w.load_attitude(np.zeros(4)),
+    ):
+        with pytest.raises(ActuatorEventError):
+            call()
+    assert w.elevation_rad == math.radians(45.0) and w.wheels == (0.0, 0.0) and w.compression_m == 0.0
+
+
+def test_sim_world_launches_along_the_launcher_azimuth_and_caches_its_flight() -> None:
+    sc0 = scenario.load("test_pit_40m")
+    az = math.radians(20.0)
+    sc = replace(sc0, launcher_pose=replace(sc0.launcher_pose, azimuth_rad=az))
+    w = SimWorld(sc)
+    w.set_elevation(math.radians(45.0))
+    w.set_preload(0.05)
+    w.set_wheels(9.0, 3.0)
+    w.release(0.0)
+    b = w.bot(w.release_t + 1.0)  # type: ignore[operator]
+    assert b.phase == "flying"
+    assert math.atan2(b.v[1], b.v[0]) == pytest.approx(az, abs=1e-9)
+    assert math.atan2(b.p[1], b.p[0]) == pytest.approx(az, abs=1e-9)
+    # the flight is unpacked once: later queries never rebuild it
+    assert w._flight is not None and w._flight.trajectory is not None
+    w._flight.trajectory.run = None  # type: ignore[assignment,method-assign]
+    assert w.bot(w.release_t + 2.0).phase == "flying"  # type: ignore[operator]
+    # the stroke's specific force on the IMU truth points along the azimuth too
+    f, _w = w.imu(w.release_t - 0.5 * w.stroke_s)  # type: ignore[operator]
+    assert np.linalg.norm(f) > 100.0
+    assert w._imu is not None
+    f_in = quat_rotate(w._imu.attitude(np.array([-0.5 * w.stroke_s]))[0][None, :], f[None, :])[0]
+    assert math.atan2(f_in[1], f_in[0]) == pytest.approx(az, abs=1e-6)

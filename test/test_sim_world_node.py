@@ -89,3 +89,28 @@ def test_sim_world_serves_ray_casts(ros_context: Any, executor: Any, make_node: 
     assert not up.hit and math.isinf(up.range_m)
     bad = call((x, y, z_floor + 10.0), (0.0, 0.0, 0.0))
     assert not bad.hit
+
+
+def test_sim_world_rejects_non_finite_events_and_counts_them(ros_context: Any) -> None:
+    from speer_msgs.msg import ActuatorEvent
+
+    from speer_launcher.common.health import Level
+    from speer_sim.nodes.sim_world_node import SimWorldNode
+
+    node = SimWorldNode(context=ros_context)
+    try:
+        el0 = node.world.elevation_rad
+        node.on_event(ActuatorEvent(event=ActuatorEvent.EVENT_SET_ELEVATION, value=[math.nan]))
+        node.on_event(ActuatorEvent(event=ActuatorEvent.EVENT_SET_WHEELS, value=[9.0, math.inf]))
+        node.on_event(ActuatorEvent(event=ActuatorEvent.EVENT_SET_WHEELS, value=[9.0]))  # one value short
+        assert node.world.elevation_rad == el0 and node.world.wheels == (0.0, 0.0)
+        h = node.diagnostics.health
+        assert h.counters["rejected_events"] == 3
+        assert h.errors["ActuatorEventError"] == 2 and h.errors["IndexError"] == 1
+        assert h.level == Level.WARN
+        node.on_event(ActuatorEvent(event=ActuatorEvent.EVENT_SET_WHEELS, value=[9.0, 3.0]))
+        assert node.world.wheels == (9.0, 3.0) and h.counters["events"] == 1
+        status = node.diagnostics.status()
+        assert ("count/rejected_events", "3") in [(kv.key, kv.value) for kv in status.values]
+    finally:
+        node.destroy_node()

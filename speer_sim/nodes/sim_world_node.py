@@ -7,6 +7,8 @@ launch frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, f
 `sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
 `sim/range_truth` (sensor_msgs/Range along the launcher boresight). Serves `sim/ray_cast`
 (speer_msgs/RayCast: any ray into the terrain, for sensor backends). Sim backends add their own noise.
+Rejected actuator events (non-finite or impossible values, missing values) change nothing; they are
+logged (throttled) and counted by exception name on /diagnostics.
 """
 
 from __future__ import annotations
@@ -17,7 +19,9 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 
+from speer_launcher.common.diagnostics import DiagnosticsPublisher
 from speer_launcher.common.errors import StartupError
+from speer_launcher.common.health import Level
 from speer_launcher.common.params import ParamSpec, declare
 from speer_sim import scenario
 from speer_sim.world import SimWorld
@@ -48,6 +52,8 @@ class SimWorldNode(Node):
         except scenario.ScenarioError as exc:
             raise StartupError(str(exc)) from exc
         self.world = SimWorld(sc, int(self.params["seed"]))
+        self.diagnostics = DiagnosticsPublisher(self, "world", "sim_world")
+        self.diagnostics.health.ok(f"scenario {sc.name}")
         self.sim_time_s = 0.0
         self._Event = ActuatorEvent
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
@@ -79,8 +85,16 @@ class SimWorldNode(Node):
             elif msg.event == e.EVENT_RESET:
                 self.world.reset()
             else:
+                self.diagnostics.health.count("unknown_events")
                 self.get_logger().warning(f"unknown actuator event {msg.event}", throttle_duration_sec=5.0)
-        except (IndexError, ValueError) as exc:
+                return
+            self.diagnostics.health.count("events")
+        except (IndexError, ValueError) as exc:  # ActuatorEventError is a ValueError
+            self.diagnostics.health.count("rejected_events")
+            # the sender's fault, not the world's: a warning, counted by exception name
+            self.diagnostics.health.error(
+                type(exc).__name__, f"rejected actuator event {msg.event}: {exc}", level=Level.WARN
+            )
             self.get_logger().error(f"rejected actuator event {msg.event}: {exc}", throttle_duration_sec=1.0)
 
     def on_ray_cast(self, request: Any, response: Any) -> Any:
