@@ -4,7 +4,8 @@ trajectory_solver:
     model: finite                  # finite | impulsive | paper
     motor: D12                     # name in config/motors/ or a path to a .eng file
     gravity_mps2: 1.62             # Moon (paper: 1.62 in the text, 1.625 in its notation table)
-    launch_angle_deg: -1.0         # < 0 = auto (least arrival-time sensitivity that clears the lip)
+    auto_angle: true               # the solver picks the angle (least arrival-time sensitivity that clears the lip)
+    launch_angle_rad: 0.7854       # used when auto_angle is false (45 deg)
     scenario: ""                   # name in config/scenarios/ or a path to a scenario YAML; its geometry: is the pit
     launcher_config: ""            # launcher YAML (LauncherParams); empty = config/launcher.yaml
     bot_config: ""                 # bot YAML (BotParams); empty = config/bot.yaml

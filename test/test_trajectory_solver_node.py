@@ -4,6 +4,7 @@ import math
 from pathlib import Path
 
 import pytest
+from conftest import add_node
 
 from speer_launcher.common.errors import StartupError
 
@@ -54,6 +55,7 @@ def test_solve_service_and_latched_topic(ros_context, executor, spin_until, make
     client.create_subscription(LaunchSolution, "solution", got.append, qos)
     spin_until(lambda: bool(got), what="latched solution")
     assert got[-1].site_id == 7 and got[-1].feasible
+    assert got[-1].header.frame_id == "launcher"  # the frame the sites and plans are in
     # infeasible: deep site with the D12 -> success False and the reason
     res = _call(executor, spin_until, client, _site(22.0, -80.0), angle=math.radians(45.0))
     assert not res.success and "impulse needed" in res.solution.reason
@@ -78,7 +80,7 @@ def test_bad_parameters_fail_at_start(ros_context):
         TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("scenario", value="nowhere")])
 
 
-def test_launcher_and_bot_files_are_loaded_and_validated(ros_context, tmp_path):
+def test_launcher_and_bot_files_are_loaded_and_validated(ros_context, executor, tmp_path):
     """plan() used to solve with the dataclass defaults whatever config/launcher.yaml said."""
     from rclpy.parameter import Parameter
 
@@ -90,9 +92,10 @@ def test_launcher_and_bot_files_are_loaded_and_validated(ros_context, tmp_path):
     lossy.write_text(text.replace("spring_efficiency: 0.92 ", "spring_efficiency: 0.80 "), encoding="utf-8")
     heavy = tmp_path / "heavy_bot.yaml"
     heavy.write_text("mass_kg: 1.2\nradius_m: 0.04\n", encoding="utf-8")
-    default = TrajectorySolverNode(context=ros_context)
-    tuned = TrajectorySolverNode(
-        context=ros_context, parameter_overrides=[Parameter("launcher_config", value=str(lossy))]
+    default = add_node(executor, TrajectorySolverNode(context=ros_context))
+    tuned = add_node(
+        executor,
+        TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("launcher_config", value=str(lossy))]),
     )
     a = default.plan(_site(17.0, -40.0), math.radians(45.0))
     b = tuned.plan(_site(17.0, -40.0), math.radians(45.0))
@@ -101,8 +104,9 @@ def test_launcher_and_bot_files_are_loaded_and_validated(ros_context, tmp_path):
     assert ratio == pytest.approx(math.sqrt(0.92 / 0.80), rel=0.01)
     assert ratio > 1.06
     assert a.bot_mass_kg == 1.0
-    heavy_node = TrajectorySolverNode(
-        context=ros_context, parameter_overrides=[Parameter("bot_config", value=str(heavy))]
+    heavy_node = add_node(
+        executor,
+        TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("bot_config", value=str(heavy))]),
     )
     assert heavy_node.plan(_site(17.0, -40.0), math.radians(45.0)).bot_mass_kg == 1.2
     broken = tmp_path / "broken.yaml"
@@ -115,6 +119,26 @@ def test_launcher_and_bot_files_are_loaded_and_validated(ros_context, tmp_path):
         )
     rejected = tuned.set_parameters([Parameter("launcher_config", value=str(broken))])
     assert not rejected[0].successful and "spring_efficiency" in rejected[0].reason
+
+
+def test_fixed_angle_parameter_is_in_radians(ros_context, executor):
+    from rclpy.parameter import Parameter
+
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    node = add_node(
+        executor,
+        TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("scenario", value="test_pit_40m")]),
+    )
+    auto = node.plan(_site(17.0, -40.0))
+    assert auto.extras.get("angle_auto") == 1.0
+    ok = node.set_parameters([Parameter("auto_angle", value=False), Parameter("launch_angle_rad", value=0.6)])
+    assert all(r.successful for r in ok)
+    fixed = node.plan(_site(17.0, -40.0))
+    assert fixed.launch_angle_rad == pytest.approx(0.6) and "angle_auto" not in fixed.extras
+    assert node.plan(_site(17.0, -40.0), 0.7).launch_angle_rad == pytest.approx(0.7)  # the request's own angle wins
+    bad = node.set_parameters([Parameter("launch_angle_rad", value=2.0)])
+    assert not bad[0].successful and "launch_angle_rad" in bad[0].reason
 
 
 def test_params_file_declares_exactly_the_node_parameters():

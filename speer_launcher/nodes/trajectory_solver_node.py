@@ -4,7 +4,8 @@
 A thin rclpy shell over speer_launcher.flight_dynamics.solver: parameters (validated, with ranges,
 at start and on set) pick the model, motor, gravity, the launcher and bot files and the pit, which
 comes from a scenario YAML's `geometry:` section when `scenario` is set, else from the
-lip/floor/far-wall parameters.
+lip/floor/far-wall parameters. Solutions are stamped in the `launcher` frame (origin at the tube
+exit, x toward the pit, z up) unless the site names its own frame.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ from speer_launcher.flight_dynamics.plan import (
     PitGeometry,
 )
 from speer_launcher.flight_dynamics.solver import MODELS, SolverConfig, solve
+
+FRAME_ID = "launcher"  # DESIGN "Frames": origin at the tube exit, x toward the pit, y left, z up
 
 
 def motor_for(name: str) -> Motor:
@@ -72,7 +75,14 @@ SPECS = (
     ParamSpec("model", "finite", "solver model", choices=MODELS),
     ParamSpec("motor", "D12", "motor name in config/motors or a .eng path", check=_loads("motor", motor_for)),
     ParamSpec("gravity_mps2", 1.62, "gravity magnitude, m/s^2", min_value=0.01, max_value=30.0),
-    ParamSpec("launch_angle_deg", -1.0, "launch angle, deg; < 0 = auto", min_value=-1.0, max_value=89.0),
+    ParamSpec("auto_angle", True, "true: the solver picks the launch angle; false: launch_angle_rad"),
+    ParamSpec(
+        "launch_angle_rad",
+        math.radians(45.0),
+        "launch angle when auto_angle is false, rad",
+        min_value=0.0,
+        max_value=1.57,
+    ),
     ParamSpec(
         "scenario",
         "",
@@ -205,7 +215,7 @@ class TrajectorySolverNode(Node):
             stop_height_m=float(p["stop_height_m"]),
         )
         if math.isnan(angle_rad):  # the request leaves the angle to the parameters
-            angle_rad = math.radians(float(p["launch_angle_deg"])) if float(p["launch_angle_deg"]) >= 0 else math.nan
+            angle_rad = math.nan if p["auto_angle"] else float(p["launch_angle_rad"])
         return solve(
             site_from_msg(site),
             self.geometry(),
@@ -220,7 +230,7 @@ class TrajectorySolverNode(Node):
     def _publish(self, sol: LaunchSolution, site: LandingSite) -> LaunchSolutionMsg:
         msg = solution_to_msg(sol, site.site_id)
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = site.header.frame_id or "launch"
+        msg.header.frame_id = site.header.frame_id or FRAME_ID
         self.latest = sol
         self.solves += 1
         self.refusals += 0 if sol.feasible else 1
