@@ -4,7 +4,7 @@ The paper plans an impulsive burn at floor contact with n whole turns of spin pe
 offers that plan as model="impulsive" (real motor, instantaneous impulse, spin 2 pi n / burn). The
 plan's ignition time is the predicted contact instant itself, which a real, finite burn cannot honour
 (it would ignite at impact); the most charitable realisation, used here, centres the 1.65 s burn on
-that instant. `literal=True` keeps the plan's own ignition time.
+that instant.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from speer_launcher.flight_dynamics.plan import LaunchSolution
 RULE = "impulsive plan (solver model=impulsive, whole turns), burn centred on predicted contact"
 
 
-def realise(plan: LaunchSolution, literal: bool = False) -> LaunchSolution:
-    if literal or not plan.feasible:
+def realise(plan: LaunchSolution) -> LaunchSolution:
+    if not plan.feasible:
         return plan
     return replace(plan, ignition_time_s=max(plan.ignition_time_s - 0.5 * plan.burn_time_s, 0.0))

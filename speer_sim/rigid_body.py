@@ -63,21 +63,6 @@ def quat_body_z(q: FloatArray) -> FloatArray:
     return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
 
 
-def quat_to_matrix(q: FloatArray) -> FloatArray:
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty((*q.shape[:-1], 3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - w * z)
-    r[..., 0, 2] = 2 * (x * z + w * y)
-    r[..., 1, 0] = 2 * (x * y + w * z)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - w * x)
-    r[..., 2, 0] = 2 * (x * z - w * y)
-    r[..., 2, 1] = 2 * (y * z + w * x)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
-
-
 def quat_from_matrix(r: FloatArray) -> FloatArray:
     """Unit quaternion (scalar first, w >= 0) of rotation matrices (..., 3, 3) (Shepperd)."""
     r = np.asarray(r, dtype=float)
@@ -123,9 +108,6 @@ class BodyState:
 
     def copy(self) -> BodyState:
         return BodyState(self.p.copy(), self.v.copy(), self.q.copy(), self.w_b.copy(), self.m.copy())
-
-    def omega_inertial(self) -> FloatArray:
-        return quat_rotate(self.q, self.w_b)
 
     def select(self, idx: NDArray[np.intp] | NDArray[np.bool_]) -> BodyState:
         return BodyState(self.p[idx], self.v[idx], self.q[idx], self.w_b[idx], self.m[idx])
@@ -188,10 +170,3 @@ def kinetic_energy(s: BodyState, radius_m: float) -> FloatArray:
     trans = 0.5 * s.m * np.sum(s.v**2, axis=-1)
     rot = 0.5 * sphere_inertia(s.m, radius_m) * np.sum(s.w_b**2, axis=-1)
     return trans + rot
-
-
-def angular_momentum(s: BodyState, radius_m: float) -> FloatArray:
-    """Total angular momentum about the launch-frame origin (N, 3)."""
-    spin = sphere_inertia(s.m, radius_m)[:, None] * s.omega_inertial()
-    orbital = s.m[:, None] * np.cross(s.p, s.v)
-    return spin + orbital
