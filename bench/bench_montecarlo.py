@@ -38,6 +38,8 @@ def main() -> int:
         "solve_time_s": res.solve_time_s,
         "fly_time_s": res.fly_time_s,
         "landed_fraction": s["landed_fraction"],
+        "bot_clock_error_ms": s["bot_clock"]["error_ms"],
+        "line_of_sight_blocked_fraction": s["line_of_sight"]["blocked_fraction"],
         "goal": "10000 runs < 60 s on 2 cores",
         "goal_met": a.runs >= 10000 and wall < 60.0,
     }
