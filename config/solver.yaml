@@ -15,6 +15,7 @@ trajectory_solver:
     min_lip_clearance_m: 0.0       # bot surface over the lip
     lip_crossing_margin_m: 0.25    # (lip, depth) targets pass this far over the lip
     auto_min_lip_clearance_m: 0.5  # auto angle keeps this gap
+    auto_spring_margin: 0.1        # auto angle leaves 10 % of spring travel and force unused (efficiency error, wear)
     min_turns_per_burn: 1.0        # spin floor: |omega| >= 2 pi n / burn time
     spin_direction: 1              # +1 / -1: sign of the spin about the mean-thrust axis
     max_touchdown_speed_mps: 0.5   # refuse plans predicted to land faster (m/s)

@@ -133,6 +133,24 @@ def test_auto_angle_reaches_site():
     assert sol.extras["angle_auto"] == 1.0
 
 
+def test_auto_angle_keeps_a_spring_margin():
+    """Lowest sensitivity alone picked 11 deg for the 40 m pit: 9.91 of 10 cm, 397.6 of 400 N."""
+    la = LauncherParams()
+    sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62)
+    assert sol.feasible, sol.reason
+    assert sol.spring_compression_m <= 0.9 * la.max_compression_m
+    assert sol.extras["spring_force_n"] <= 0.9 * la.max_spring_force_n
+    assert sol.extras["spring_use"] <= 0.9
+    bare = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, config=SolverConfig(auto_spring_margin=0.0))
+    assert bare.feasible and bare.extras["spring_use"] > 0.95  # the margin is what moves the choice
+    assert math.degrees(bare.launch_angle_rad) < math.degrees(sol.launch_angle_rad)
+    # no angle can keep a 90 % margin: the best feasible plan still comes back, its use reported
+    greedy = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, config=SolverConfig(auto_spring_margin=0.9))
+    assert greedy.feasible and greedy.extras["spring_use"] > 0.1
+    with pytest.raises(InputError, match="auto_spring_margin"):
+        SolverConfig(auto_spring_margin=1.0)
+
+
 def test_refusals_name_the_limit():
     geo = PitGeometry(5.0, 40.0, 70.0)
     short = solve(LaunchSite(4.0, -40.0), geo, D12, gravity_mps2=1.62, angle_rad=DEG45)

@@ -65,6 +65,7 @@ class SolverConfig:
     min_lip_clearance_m: float = 0.0  # gap between the bot's surface and the lip, required
     lip_crossing_margin_m: float = 0.25  # paper-style (lip, depth) targets pass this far over the lip
     auto_min_lip_clearance_m: float = 0.5  # `auto` angle keeps at least this gap
+    auto_spring_margin: float = 0.10  # `auto` angle leaves this share of spring travel and force unused
     angle_step_deg: float = 1.0
     min_turns_per_burn: float = 1.0  # spin floor for gyroscopic stiffness: omega >= 2 pi n / burn
     spin_direction: int = 1
@@ -86,6 +87,8 @@ class SolverConfig:
         for name in ("min_lip_clearance_m", "lip_crossing_margin_m", "auto_min_lip_clearance_m"):
             require_finite(name, getattr(self, name))
         require_finite("angle_step_deg", self.angle_step_deg, positive=True)
+        if not 0.0 <= require_finite("auto_spring_margin", self.auto_spring_margin) < 1.0:
+            raise InputError(f"auto_spring_margin must be within [0, 1), got {self.auto_spring_margin}")
         require_finite("min_turns_per_burn", self.min_turns_per_burn, non_negative=True)
         require_finite("max_touchdown_speed_mps", self.max_touchdown_speed_mps, positive=True)
         require_finite("stop_height_m", self.stop_height_m, non_negative=True)
@@ -263,12 +266,30 @@ def _check_angle(th: float, launcher: LauncherParams) -> None:
         )
 
 
+def _spring_use(ctx: _Context, compression_m: float) -> float:
+    """Largest share of the launcher's spring travel and force limits a compression uses."""
+    la = ctx.launcher
+    return max(compression_m / la.max_compression_m, la.spring_constant_npm * compression_m / la.max_spring_force_n)
+
+
+def _compression(ctx: _Context, v0: float, th: float) -> float:
+    if ctx.config.model == "paper":
+        return spring.ideal_compression(v0, ctx.bot.mass_kg, ctx.launcher.spring_constant_npm)
+    return spring.compression_for_speed(v0, th, ctx.g, ctx.bot, ctx.launcher)
+
+
 def _auto(
     context: Callable[[float], _Context], launcher: LauncherParams, config: SolverConfig, g: float
 ) -> LaunchSolution:
-    """Least arrival-time sensitivity to v0 among angles that clear the lip with margin."""
+    """Least arrival-time sensitivity to v0 among angles that clear the lip with margin and leave
+    config.auto_spring_margin of the spring's travel and force unused.
+
+    Candidates are ranked on the ballistic coast (cheap), then planned in that order; the first
+    feasible plan within the spring margin wins. A feasible plan that eats into the margin is
+    returned only if no angle keeps it (extras spring_use says how close it is)."""
     lo, hi = launcher.min_launch_angle_rad, launcher.max_launch_angle_rad
     n = max(2, round(math.degrees(hi - lo) / config.angle_step_deg) + 1)
+    within = 1.0 - config.auto_spring_margin
     ranked: list[tuple[float, float]] = []
     for th in np.linspace(lo, hi, n):
         try:  # an angle whose coast cannot pass the lip crossing or reach the site: skip it
@@ -280,22 +301,30 @@ def _auto(
         clearance -= ctx.geometry.lip_height_m + ctx.radius
         sens = ballistics.arrival_time_sensitivity(ctx.target_z, v0, float(th), g)
         penalty = 0.0 if clearance >= config.auto_min_lip_clearance_m else 1e6
+        penalty += 0.0 if _spring_use(ctx, _compression(ctx, v0, float(th))) <= within else 1e3
         ranked.append((sens + penalty, float(th)))
     if not ranked:
         raise InputError("no launch angle reaches the site")
     ranked.sort()
     least: tuple[float, float] | None = None  # (impulse needed, angle) if nothing is feasible
+    tight: LaunchSolution | None = None  # the best feasible plan that eats into the spring margin
     unplannable: list[str] = []
     for _score, th in ranked:
         try:
-            sol = _plan_at_angle(context(th), th, recommend=False)
+            ctx = context(th)
+            sol = _plan_at_angle(ctx, th, recommend=False)
         except InputError as exc:  # this angle cannot be planned (stroke resolution, no convergence)
             unplannable.append(str(exc))
             continue
         if sol.feasible:
-            return replace(sol, extras={**sol.extras, "angle_auto": 1.0})
-        if least is None or sol.impulse_required_ns < least[0]:
+            sol = replace(sol, extras={**sol.extras, "angle_auto": 1.0})
+            if sol.extras["spring_use"] <= within:
+                return sol
+            tight = tight or sol
+        elif least is None or sol.impulse_required_ns < least[0]:
             least = (sol.impulse_required_ns, th)
+    if tight is not None:
+        return tight
     if least is None:
         raise InputError(f"no launch angle gives a plan for this site: {unplannable[0]}")
     return _plan_at_angle(context(least[1]), least[1])
@@ -709,10 +738,7 @@ def _common(
 ) -> LaunchSolution:
     """Fields every model shares: spring, coast, clearances, wheels."""
     g = ctx.g
-    if ctx.config.model == "paper":
-        x_spring = spring.ideal_compression(v0, ctx.bot.mass_kg, ctx.launcher.spring_constant_npm)
-    else:
-        x_spring = spring.compression_for_speed(v0, th, g, ctx.bot, ctx.launcher)
+    x_spring = _compression(ctx, v0, th)
     t_coast = ballistics.time_to_height(ctx.target_z, v0, th, g)
     _x, _z, vx, vz = _ballistic_state(v0, th, t_coast, g)
     d = ctx.geometry.lip_distance_m
@@ -746,7 +772,11 @@ def _common(
         lip_clearance_m=lip,
         impulse_required_ns=need,
         impulse_available_ns=ctx.motor.total_impulse_ns,
-        extras={"far_wall_clearance_m": far, "spring_force_n": ctx.launcher.spring_constant_npm * x_spring},
+        extras={
+            "far_wall_clearance_m": far,
+            "spring_force_n": ctx.launcher.spring_constant_npm * x_spring,
+            "spring_use": _spring_use(ctx, x_spring),
+        },
     )
 
 

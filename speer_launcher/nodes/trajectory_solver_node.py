@@ -106,6 +106,13 @@ SPECS = (
         "lip_crossing_margin_m", 0.25, "gap over the lip for (lip, depth) targets, m", min_value=0.0, max_value=10.0
     ),
     ParamSpec("auto_min_lip_clearance_m", 0.5, "auto angle keeps this gap, m", min_value=0.0, max_value=10.0),
+    ParamSpec(
+        "auto_spring_margin",
+        0.10,
+        "auto angle leaves this share of spring travel and force unused",
+        min_value=0.0,
+        max_value=0.9,
+    ),
     ParamSpec("min_turns_per_burn", 1.0, "spin floor, turns per burn", min_value=0.0, max_value=20.0),
     ParamSpec(
         "spin_direction",
@@ -209,6 +216,7 @@ class TrajectorySolverNode(Node):
             min_lip_clearance_m=float(p["min_lip_clearance_m"]),
             lip_crossing_margin_m=float(p["lip_crossing_margin_m"]),
             auto_min_lip_clearance_m=float(p["auto_min_lip_clearance_m"]),
+            auto_spring_margin=float(p["auto_spring_margin"]),
             min_turns_per_burn=float(p["min_turns_per_burn"]),
             spin_direction=int(p["spin_direction"]),
             max_touchdown_speed_mps=float(p["max_touchdown_speed_mps"]),
