@@ -68,6 +68,21 @@ def test_d12_80m_is_infeasible_and_names_the_motor():
     assert "deepest reachable floor" in sol.reason and "SPEER_E30" in sol.reason
 
 
+def test_infeasible_replans_reuse_the_recommendation_work():
+    """A Monte Carlo re-plans one infeasible pit per run: the envelope root-find behind 'deepest
+    reachable floor' is done once per (motor, gravity, lip, angle, bot, launcher, config)."""
+    from speer_launcher.flight_dynamics import solver
+
+    solver._deepest_floor.cache_clear()
+    geo = PitGeometry(5.0, 80.0, 70.0)
+    reasons = [solve(LaunchSite(23.0 + 0.01 * k, -80.0), geo, D12, gravity_mps2=1.62).reason for k in range(5)]
+    info = solver._deepest_floor.cache_info()
+    assert info.misses == 1 and info.hits == 4
+    for reason in reasons:
+        assert "impulse needed" in reason and "deepest reachable floor" in reason and "such as SPEER_E30" in reason
+        assert "lip collision" not in reason  # auto reports the least-impulse angle that clears the lip
+
+
 def test_40m_finite_plan_is_consistent_and_replays_soft():
     sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
     assert sol.feasible, sol.reason

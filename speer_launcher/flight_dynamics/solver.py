@@ -306,12 +306,18 @@ def _auto(
     if not ranked:
         raise InputError("no launch angle reaches the site")
     ranked.sort()
-    least: tuple[float, float] | None = None  # (impulse needed, angle) if nothing is feasible
+    # if nothing is feasible: the angle of least impulse, among those that clear the lip if any
+    least: tuple[bool, float, float] | None = None  # (lip penalty, impulse needed, angle)
     tight: LaunchSolution | None = None  # the best feasible plan that eats into the spring margin
     unplannable: list[str] = []
-    for _score, th in ranked:
+    for score, th in ranked:
         try:
             ctx = context(th)
+            if least is not None:  # already short of impulse once: check this angle's need first (cheap)
+                need = impulse_needed(ctx, th)
+                if need > ctx.motor.total_impulse_ns:
+                    least = min(least, (score >= 1e6, need, th))
+                    continue
             sol = _plan_at_angle(ctx, th, recommend=False)
         except InputError as exc:  # this angle cannot be planned (stroke resolution, no convergence)
             unplannable.append(str(exc))
@@ -321,13 +327,14 @@ def _auto(
             if sol.extras["spring_use"] <= within:
                 return sol
             tight = tight or sol
-        elif least is None or sol.impulse_required_ns < least[0]:
-            least = (sol.impulse_required_ns, th)
+        else:
+            cand = (score >= 1e6, sol.impulse_required_ns, th)
+            least = cand if least is None else min(least, cand)
     if tight is not None:
         return tight
     if least is None:
         raise InputError(f"no launch angle gives a plan for this site: {unplannable[0]}")
-    return _plan_at_angle(context(least[1]), least[1])
+    return _plan_at_angle(context(least[2]), least[2])
 
 
 # ---------------------------------------------------------------- one angle
@@ -560,13 +567,11 @@ def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, om
 
 
 def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool) -> str:
-    from speer_launcher.flight_dynamics.envelope import deepest_floor  # envelope builds on the solver
-
     have = ctx.motor.total_impulse_ns
     text = f"impulse needed {need:.2f} N*s > available {have:.2f} N*s (motor {ctx.motor.name})"
     if not recommend:  # a candidate angle during the auto search: keep it cheap
         return text
-    depth = deepest_floor(ctx.motor, ctx.g, ctx.geometry.lip_distance_m, th, ctx.bot, ctx.launcher, ctx.config)
+    depth = _deepest_floor(ctx.motor, ctx.g, ctx.geometry.lip_distance_m, th, ctx.bot, ctx.launcher, ctx.config)
     text += (
         f"; deepest reachable floor {depth:.1f} m (lip {ctx.geometry.lip_distance_m:g} m, {math.degrees(th):.1f} deg)"
     )
@@ -576,6 +581,17 @@ def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool) -> 
             f" such as {bigger}" if bigger else " (none in the motor library)"
         )
     return text
+
+
+@functools.lru_cache(maxsize=256)
+def _deepest_floor(
+    motor: Motor, g: float, lip_m: float, th: float, bot: BotParams, launcher: LauncherParams, config: SolverConfig
+) -> float:
+    """envelope.deepest_floor, memoised: it does not depend on the site, so a Monte Carlo of
+    re-plans to one infeasible pit pays its root-find once, not per run."""
+    from speer_launcher.flight_dynamics.envelope import deepest_floor  # envelope builds on the solver
+
+    return deepest_floor(motor, g, lip_m, th, bot, launcher, config)
 
 
 def impulse_needed(ctx: _Context, th: float, *, rocket: bool = False) -> float:
@@ -606,20 +622,33 @@ def impulse_needed(ctx: _Context, th: float, *, rocket: bool = False) -> float:
 
 
 def _recommend(ctx: _Context, th: float, need: float) -> str | None:
-    try:
-        motors = available_motors(Path(ctx.config.motor_dir))
-    except InputError:
-        return None
+    """The smallest library motor that reaches this site at this angle (its own curve shape)."""
     cfg = replace(
         ctx.config, recommend_motor=False, model="impulsive" if ctx.config.model == "paper" else ctx.config.model
     )
-    for m in motors:
+    for m in _motor_library(ctx.config.motor_dir):
         if m.total_impulse_ns < need or m.propellant_mass_kg >= ctx.bot.mass_kg:
             continue
-        sol = _plan_at_angle(replace(ctx, motor=m, config=cfg), th, recommend=False)
-        if sol.impulse_required_ns <= m.total_impulse_ns:
-            return m.name
+        try:
+            if impulse_needed(replace(ctx, motor=m, config=cfg), th) <= m.total_impulse_ns:
+                return m.name
+        except InputError:
+            continue
     return None
+
+
+def _motor_library(motor_dir: str) -> tuple[Motor, ...]:
+    """available_motors(motor_dir), parsed once per set of files (name, size, mtime)."""
+    try:
+        files = tuple((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in sorted(Path(motor_dir).glob("*.eng")))
+        return _parsed_library(motor_dir, files)
+    except (InputError, OSError):
+        return ()
+
+
+@functools.lru_cache(maxsize=8)
+def _parsed_library(motor_dir: str, _files: tuple[tuple[str, int, int], ...]) -> tuple[Motor, ...]:
+    return tuple(available_motors(Path(motor_dir)))
 
 
 def _trajectory(ctx: _Context, th: float, tables: BurnTables, b: _Burn, omega: float) -> dict[str, np.ndarray]:
