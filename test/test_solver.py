@@ -83,6 +83,19 @@ def test_infeasible_replans_reuse_the_recommendation_work():
         assert "lip collision" not in reason  # auto reports the least-impulse angle that clears the lip
 
 
+def test_impulse_beyond_the_burn_model_is_reported_as_a_lower_bound():
+    """The burn tables scale the curve up to 12x (202 N*s for the D12): past that the need was
+    silently capped and printed as 'impulse needed 202.07 N*s'."""
+    far = solve(LaunchSite(1e9, -40.0), PitGeometry(5.0, 40.0, 1e9 + 70.0), D12, gravity_mps2=1.62)
+    assert not far.feasible and far.extras["impulse_required_lower_bound"] == 1.0
+    assert f"impulse needed > {far.impulse_required_ns:.2f} N*s (past the burn model's largest motor" in far.reason
+    assert far.impulse_required_ns == pytest.approx(12.0 * D12.total_impulse_ns, rel=1e-6)
+    near = solve(LaunchSite(1e4, -40.0), PitGeometry(5.0, 40.0, 1e4 + 70.0), D12, gravity_mps2=1.62)
+    assert "impulse_required_lower_bound" not in near.extras
+    assert f"impulse needed {near.impulse_required_ns:.2f} N*s > available" in near.reason
+    assert 100.0 < near.impulse_required_ns < 150.0
+
+
 def test_40m_finite_plan_is_consistent_and_replays_soft():
     sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
     assert sol.feasible, sol.reason

@@ -20,6 +20,7 @@ import numpy as np
 from speer_launcher.flight_dynamics.motor import Motor
 
 MAX_STEP_S = 1.0e-3
+MAX_SCALE = 12.0  # "impulse needed" is modelled up to this many times the motor's curve
 
 
 def _cumtrapz(y: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -64,7 +65,7 @@ class BurnTables:
         self.a2 = _cumtrapz(self.a, self.t)
         # Same curve shape scaled by s (thrust and propellant): A_b(s), A2_b(s) for the
         # "impulse needed" solve. acc_s = s T / (m0 - s m_p f).
-        s = np.linspace(0.02, 12.0, 600)
+        s = np.linspace(0.02, MAX_SCALE, 600)
         mp = motor.propellant_mass_kg
         acc_s = s[:, None] * self.thrust[None, :] / np.maximum(mass_kg - s[:, None] * mp * self.frac[None, :], 1e-6)
         dt = np.diff(self.t)
@@ -75,6 +76,7 @@ class BurnTables:
         self.scale = s[valid]
         self.scale_a_end = a_s[valid, -1]
         self.scale_a2_end = a2_s[valid]
+        self.max_scale = float(self.scale[-1])  # needs past it clamp here: report them as "> max"
 
     @property
     def a_end(self) -> float:
@@ -85,7 +87,8 @@ class BurnTables:
         return float(self.a2[-1])
 
     def scale_for_delta_v(self, dv: float) -> tuple[float, float]:
-        """(s, A2_b(s)) for the scaled motor whose straight burn gives A_b(s) = dv."""
+        """(s, A2_b(s)) for the scaled motor whose straight burn gives A_b(s) = dv; clamped to
+        [scale[0], max_scale] (the solver reports a need at max_scale as a lower bound)."""
         s = float(np.interp(dv, self.scale_a_end, self.scale))
         return s, float(np.interp(s, self.scale, self.scale_a2_end))
 

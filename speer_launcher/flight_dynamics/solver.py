@@ -105,6 +105,7 @@ class _Context:
     launcher: LauncherParams
     config: SolverConfig
     rest_height_m: float = 0.0  # finite: burn-end rest point above floor contact
+    impulse_lower_bound: bool = False  # finite: the need is past the burn tables' largest motor
 
     @property
     def radius(self) -> float:
@@ -198,9 +199,7 @@ def solve(
     if max(site.x_m, -site.z_m) > MAX_DISTANCE_M:
         raise InputError(f"site x_m, z_m must be within {MAX_DISTANCE_M:g} m, got ({site.x_m}, {site.z_m})")
     if site.z_m + radius >= 0.0:
-        raise InputError(
-            f"site z_m must be more than the bot radius ({radius:g} m) below the launcher, got {site.z_m}"
-        )
+        raise InputError(f"site z_m must be more than the bot radius ({radius:g} m) below the launcher, got {site.z_m}")
     modelled = _paper_motor(motor, config) if config.model == "paper" else motor
     ctx = _Context(site, geometry, modelled, g, bot, launcher, config)
     if angle_rad is not None:
@@ -458,7 +457,8 @@ def _finite_burn(ctx: _Context, th: float, recommend: bool) -> tuple[BurnTables,
     best: _Burn | None = None
     omega = 0.0
     if burn_s.scale > 1.0:
-        problems.append(_impulse_problem(ctx, th, need, recommend))
+        beyond = burn_s.scale >= tables.max_scale * (1.0 - 1e-9)  # at the tables' edge: a lower bound
+        problems.append(_impulse_problem(ctx, th, need, recommend, lower_bound=beyond))
         best = replace(burn_s, scale=1.0)  # fly the real motor straight: the touchdown it would give
     else:
         # 2) spin rate for the expected cone angle, then aim with the residual phased in-plane
@@ -504,6 +504,8 @@ def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
     """Plan, then raise the rest height until the burn's path clears the floor (see module doc)."""
     c = replace(ctx, rest_height_m=ctx.config.stop_height_m)
     tables, best, omega, need, problems, coned = _finite_burn(c, th, recommend)
+    if need >= tables.max_scale * ctx.motor.total_impulse_ns * (1.0 - 1e-9):
+        c = replace(c, impulse_lower_bound=True)
     if coned:
         spin = tables.spin(omega)
         ends = (spin.c_end, spin.c2_end)
@@ -566,9 +568,14 @@ def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, om
     return out if abs(r) < 1e-4 else b
 
 
-def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool) -> str:
+def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool, *, lower_bound: bool = False) -> str:
+    """The impulse refusal. lower_bound: the need is past the largest scaled motor the burn
+    tables model (up to burn.MAX_SCALE times this curve), so only "more than" is known."""
     have = ctx.motor.total_impulse_ns
-    text = f"impulse needed {need:.2f} N*s > available {have:.2f} N*s (motor {ctx.motor.name})"
+    needed = f"{need:.2f} N*s"
+    if lower_bound:
+        needed = f"> {need:.2f} N*s (past the burn model's largest motor, {need / have:.3g}x this curve)"
+    text = f"impulse needed {needed} > available {have:.2f} N*s (motor {ctx.motor.name})"
     if not recommend:  # a candidate angle during the auto search: keep it cheap
         return text
     depth = _deepest_floor(ctx.motor, ctx.g, ctx.geometry.lip_distance_m, th, ctx.bot, ctx.launcher, ctx.config)
@@ -577,7 +584,7 @@ def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool) -> 
     )
     if ctx.config.recommend_motor:
         bigger = _recommend(ctx, th, need)
-        text += f"; needs a motor of >= {need:.1f} N*s class" + (
+        text += f"; needs a motor of {'>' if lower_bound else '>='} {need:.1f} N*s class" + (
             f" such as {bigger}" if bigger else " (none in the motor library)"
         )
     return text
@@ -706,6 +713,8 @@ def _assemble_finite(
         rest_height_m=ctx.rest_height_m,
         stop_height_m=ctx.config.stop_height_m,
     )
+    if ctx.impulse_lower_bound:  # impulse_required_ns is only a lower bound (see the reason)
+        extras["impulse_required_lower_bound"] = 1.0
     sol = replace(sol, side_impulse_ratio=float(side), extras=extras)
     reasons = problems + _limit_problems(ctx, sol)
     return replace(sol, feasible=not reasons, reason="; ".join(reasons))
