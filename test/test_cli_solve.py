@@ -33,9 +33,13 @@ KEYS = {
 }
 
 
+def _no_nan(token):
+    raise AssertionError(f"invalid JSON constant {token}")
+
+
 def run_json(capsys, *argv):
     rc = main(["solve", *argv, "--json"])
-    return rc, json.loads(capsys.readouterr().out)
+    return rc, json.loads(capsys.readouterr().out, parse_constant=_no_nan)  # strict JSON: no NaN/Infinity
 
 
 def test_40m_json_has_every_key(capsys):
@@ -58,6 +62,17 @@ def test_paper_model_defaults_to_the_papers_45_deg_case(capsys):
     assert rc == 0 and out["launch_angle_deg"] == pytest.approx(45.0)
     assert out["launch_speed_mps"] == pytest.approx(2.8504, abs=5e-5)
     assert out["cone_angle_deg"] == pytest.approx(35.0, abs=0.1)
+
+
+def test_idealised_models_have_no_touchdown_prediction(capsys):
+    """impulsive/paper null the velocity at contact by assumption: null, not a made-up 0.0."""
+    for model in ("impulsive", "paper"):
+        rc, out = run_json(capsys, "--lip-distance", "5", "--depth", "40", "--angle", "45", "--model", model)
+        assert rc == 0 and out["predicted_touchdown_speed_mps"] is None
+    assert main(["solve", "--lip-distance", "5", "--depth", "40", "--angle", "45", "--model", "impulsive"]) == 0
+    assert "predicted_touchdown_speed_mps  n/a" in capsys.readouterr().out
+    rc, out = run_json(capsys, "--lip-distance", "5", "--depth", "40", "--angle", "45")
+    assert 0.0 < out["predicted_touchdown_speed_mps"] < 0.5  # finite: predicted
 
 
 def test_80m_infeasible_exits_1_with_reason(capsys):

@@ -70,8 +70,24 @@ def parse_angle(text: str | None, model: str = "finite") -> float | None:
     return math.radians(deg)
 
 
+def _null_if_nan(value: Any) -> Any:
+    """JSON has no NaN/inf: a value the model does not give becomes null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, list | tuple):
+        return [_null_if_nan(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _null_if_nan(v) for k, v in value.items()}
+    return value
+
+
 def to_json(sol: LaunchSolution) -> dict[str, Any]:
-    """The issue's JSON keys: SI units, angles in degrees."""
+    """The issue's JSON keys: SI units, angles in degrees; null where the model gives no value
+    (predicted_touchdown_speed_mps of the impulsive and paper models)."""
+    return _null_if_nan(_fields(sol))
+
+
+def _fields(sol: LaunchSolution) -> dict[str, Any]:
     deg = math.degrees
     return {
         "feasible": sol.feasible,
@@ -135,7 +151,7 @@ def table(sol: LaunchSolution) -> str:
         "gravity_mps2": "{:.4f}",
         "bot_mass_kg": "{:.3f}",
     }
-    rows += [(k, f.format(j[k])) for k, f in fmt.items()]
+    rows += [(k, "n/a" if j[k] is None else f.format(j[k])) for k, f in fmt.items()]
     if "rest_height_m" in sol.extras:  # finite model: burn-end rest point above floor contact
         rows.append(("rest_height_m", f"{sol.extras['rest_height_m']:.4f}"))
     width = max(len(k) for k, _ in rows)
@@ -190,5 +206,5 @@ def run(args: argparse.Namespace) -> int:
     except InputError as exc:
         print(f"speer solve: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps(to_json(sol), indent=2) if args.json else table(sol))
+    print(json.dumps(to_json(sol), indent=2, allow_nan=False) if args.json else table(sol))
     return 0 if sol.feasible else 1

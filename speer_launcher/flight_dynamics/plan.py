@@ -166,7 +166,7 @@ class LaunchSolution:
     wheel_speeds_radps: tuple[float, float]  # signed like spin_rate_radps (see coning.py)
     ignition_time_s: float  # after launch (release)
     burn_time_s: float
-    predicted_touchdown_speed_mps: float
+    predicted_touchdown_speed_mps: float  # NaN if the model does not predict it (impulsive, paper)
     lip_clearance_m: float
     impulse_required_ns: float
     impulse_available_ns: float

@@ -17,6 +17,8 @@ Models (SolverConfig.model):
   one the *commanded* stepper target gives (whole microsteps), and t_i is re-solved for it.
 - `impulsive`: the whole impulse at floor contact; net delta-v from the rocket equation,
   cos(phi) = |v_impact| / (c ln(m0 / (m0 - m_p))).
+  These two models leave predicted_touchdown_speed_mps NaN (JSON null): they assume the velocity
+  is nulled at contact, which is the idealisation, not a prediction.
 - `paper`: the paper's idealisation: impulsive, ideal spring x = v0 sqrt(m / k), point mass (no
   radius), motor taken as 20 N*s, phi = arccos(m v_f / J) (its eq. for J_net); its maximum depth
   (123.5 m) is reproduced by the rocket equation on its 24.93 g of propellant (envelope.py).
@@ -748,7 +750,9 @@ def _impulsive(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
     beta = math.atan2(-vz, -vx)
     tc = np.linspace(0.0, t_f, 400)
     xz = np.column_stack([v0 * math.cos(th) * tc, v0 * math.sin(th) * tc - 0.5 * g * tc * tc])
-    sol = _common(ctx, th, v0, t_f, beta, phi, phase, omega, need, 0.0, xz)
+    # the idealised impulse at contact nulls the velocity by construction: this model has no
+    # touchdown prediction of its own (NaN; JSON null), unlike `finite`
+    sol = _common(ctx, th, v0, t_f, beta, phi, phase, omega, need, math.nan, xz)
     extras = dict(sol.extras)
     extras["delta_v_available_mps"] = dv_max
     reasons = problems + _limit_problems(ctx, sol)
