@@ -119,6 +119,72 @@ def test_bad_input_exits_2_with_one_line(capsys, argv, word):
     assert word in err and "\n" not in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize(
+    ("argv", "word"),
+    [
+        (["--site", "10", "-1e-12"], "z_m"),  # argparse used to take these for options:
+        (["--site", "10", "-inf"], "z_m"),  # "expected 2 arguments"
+        (["--site", "10", "-INFINITY"], "z_m"),
+        (["--site", "10", "-nan"], "z_m"),
+        (["--range", "40", "--elevation", "-1e-3"], "z_m"),
+        (["--site", "-3", "-40"], "x_m"),
+    ],
+)
+def test_negative_numbers_are_values(capsys, argv, word):
+    assert main(["solve", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert word in err and "expected" not in err and "\n" not in err
+
+
+def test_negative_numbers_in_every_spelling_reach_the_solver(capsys):
+    rc, out = run_json(capsys, "--site", "17", "-4e1", "--angle", "45")
+    assert rc == 0 and out["site_m"] == [17.0, -40.0]
+    rc, out = run_json(capsys, "--site", "10", "-.5", "--angle", "45")
+    assert out["site_m"] == [10.0, -0.5]
+
+
+def test_scenario_by_name_and_no_silent_mixing(capsys):
+    rc, out = run_json(capsys, "--site", "17", "-40", "--scenario", "test_pit_40m", "--angle", "45")
+    assert rc == 0 and out["feasible"]
+    assert out["extras"]["far_wall_clearance_m"] < 30.0  # the scenario's 45 m far wall, not lip + 65 m
+    for extra in (["--lip-distance", "5", "--depth", "40"], ["--site", "17", "-40", "--far-wall", "60"]):
+        assert main(["solve", "--scenario", "test_pit_40m", *extra]) == 2
+        err = capsys.readouterr().err
+        assert "--scenario gives the pit" in err and "\n" not in err.strip()
+    assert main(["solve", "--site", "17", "-40", "--scenario", "atlantis"]) == 2
+    assert "atlantis" in capsys.readouterr().err
+
+
+def test_solver_options_helpers_build_the_config():
+    import argparse
+
+    from speer_launcher.cli.solve import add_solver_options, solver_config_from_args
+    from speer_launcher.flight_dynamics.plan import InputError
+    from speer_launcher.flight_dynamics.solver import SolverConfig
+
+    parser = argparse.ArgumentParser()
+    add_solver_options(parser)
+    assert solver_config_from_args(parser.parse_args([])) == SolverConfig()
+    cfg = solver_config_from_args(
+        parser.parse_args(["--stop-height", "0.1", "--max-touchdown-speed", "2"]), "impulsive"
+    )
+    assert (cfg.stop_height_m, cfg.max_touchdown_speed_mps, cfg.model) == (0.1, 2.0, "impulsive")
+    with pytest.raises(InputError, match="stop_height_m"):
+        solver_config_from_args(parser.parse_args(["--stop-height", "-1"]))
+
+
+def test_envelope_help_states_its_real_default(capsys):
+    import argparse
+
+    from speer_launcher.cli import envelope
+
+    parser = argparse.ArgumentParser()
+    envelope.add_arguments(parser)
+    assert parser.parse_args([]).angle == "45"
+    text = " ".join(parser.format_help().split())
+    assert "default: 45" in text and "auto;" not in text
+
+
 def test_envelope_json(capsys):
     assert main(["envelope", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -7,7 +7,7 @@ import json
 import math
 import sys
 
-from speer_launcher.cli.solve import add_common, parse_angle
+from speer_launcher.cli.solve import add_common, allow_negative_numbers, parse_angle
 from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
 from speer_launcher.flight_dynamics.envelope import max_depth
 from speer_launcher.flight_dynamics.motor import load_motor
@@ -16,8 +16,9 @@ from speer_launcher.flight_dynamics.solver import SolverConfig
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    allow_negative_numbers(parser)
     parser.add_argument("--lip-distance", type=float, default=5.0, help="near lip distance d (m, default 5)")
-    add_common(parser)
+    add_common(parser, angle_default="45, the paper's figure")
     parser.set_defaults(angle="45")
 
 

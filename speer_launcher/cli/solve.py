@@ -1,49 +1,57 @@
-"""`speer solve`: a launch plan for one site, as a table or JSON (SI units, angles in degrees)."""
+"""`speer solve`: a launch plan for one site, as a table or JSON (SI units, angles in degrees).
+
+Negative numbers are values, not options, in every spelling a float takes: `--site 10 -1e-12`,
+`--site 10 -inf` (refused by the solver, naming z_m), `--elevation -1e-3`.
+Other commands that plan (montecarlo) share the solver options through add_solver_options() and
+solver_config_from_args().
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import re
 import sys
 from typing import Any
 
-from speer_launcher.flight_dynamics.config_files import CONFIG_DIR, load_bot, load_launcher, load_scenario_geometry
+from speer_launcher.flight_dynamics.config_files import (
+    CONFIG_DIR,
+    load_bot,
+    load_launcher,
+    load_scenario_geometry,
+    scenario_path,
+)
 from speer_launcher.flight_dynamics.motor import load_motor
 from speer_launcher.flight_dynamics.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
-from speer_launcher.flight_dynamics.solver import MODELS, SolverConfig, solve, solve_lip_depth
+from speer_launcher.flight_dynamics.solver import (
+    DEFAULT_PIT_WIDTH_M,
+    MODELS,
+    SolverConfig,
+    solve,
+    solve_lip_depth,
+)
 
-DEFAULT_PIT_WIDTH_M = 65.0  # Marius Hills hole (Haruyama et al. 2009) when no far wall is given
-
-
-def add_common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--gravity", type=float, default=1.62, help="m/s^2 (default 1.62, the Moon)")
-    parser.add_argument("--motor", default="D12", help="motor name in config/motors or a .eng path")
-    parser.add_argument("--model", choices=MODELS, default="finite")
-    parser.add_argument(
-        "--angle", default=None, help="launch angle in degrees, or auto (default: auto; 45 with --model paper)"
-    )
-    parser.add_argument("--launcher-config", default=str(CONFIG_DIR / "launcher.yaml"))
-    parser.add_argument("--bot-config", default=str(CONFIG_DIR / "bot.yaml"))
-    parser.add_argument("--json", action="store_true", help="machine-readable output")
+DEFAULT_LIP_DISTANCE_M = 5.0  # the paper's d
+# What argparse treats as a negative number (a value) instead of an option: every float
+# spelling, where its own pattern only knows -1 and -1.5 (so -1e-12 and -inf were "options").
+NEGATIVE_NUMBER = re.compile(r"^-(?:\d|\.\d|inf(?:inity)?$|nan$)", re.IGNORECASE)
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    where = parser.add_mutually_exclusive_group(required=True)
-    where.add_argument("--depth", type=float, help="floor depth H (m, positive) with --lip-distance: the paper's case")
-    where.add_argument("--site", type=float, nargs=2, metavar=("X", "Z"), help="site in the launch frame (m)")
-    where.add_argument("--range", type=float, help="rangefinder range (m), with --elevation")
-    parser.add_argument("--elevation", type=float, help="rangefinder elevation (deg, below horizon < 0)")
-    parser.add_argument("--lip-distance", type=float, default=5.0, help="near lip distance d (m, default 5)")
-    parser.add_argument("--far-wall", type=float, help=f"far wall distance (m, default lip + {DEFAULT_PIT_WIDTH_M:g})")
-    parser.add_argument("--overhang", type=float, default=0.0, help="far wall overhang (m)")
-    parser.add_argument("--scenario", help="scenario YAML: its geometry: section replaces the lip/far-wall flags")
+def allow_negative_numbers(parser: argparse.ArgumentParser) -> None:
+    """Make `--site 10 -1e-12` parse. Call before adding arguments; none may look like a number."""
+    parser._negative_number_matcher = NEGATIVE_NUMBER  # argparse has no public hook for this
+
+
+def add_solver_options(parser: argparse.ArgumentParser) -> None:
+    """--stop-height and --max-touchdown-speed: SolverConfig knobs any planning command offers."""
     parser.add_argument(
         "--stop-height",
         type=float,
-        default=0.0,
+        default=SolverConfig.stop_height_m,
         metavar="M",
-        help="finite model: rest this high above floor contact at burn end, then free fall (m, default 0)",
+        help="finite model: rest this high above floor contact at burn end, then free fall "
+        f"(m, default {SolverConfig.stop_height_m:g})",
     )
     parser.add_argument(
         "--max-touchdown-speed",
@@ -52,6 +60,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="MPS",
         help=f"refuse plans predicted to land faster (m/s, default {SolverConfig.max_touchdown_speed_mps:g})",
     )
+
+
+def solver_config_from_args(args: argparse.Namespace, model: str = "finite") -> SolverConfig:
+    """The SolverConfig of add_solver_options' flags; InputError names a bad value."""
+    return SolverConfig(model=model, stop_height_m=args.stop_height, max_touchdown_speed_mps=args.max_touchdown_speed)
+
+
+def add_common(parser: argparse.ArgumentParser, angle_default: str = "auto; 45 with --model paper") -> None:
+    parser.add_argument("--gravity", type=float, default=1.62, help="m/s^2 (default 1.62, the Moon)")
+    parser.add_argument("--motor", default="D12", help="motor name in config/motors or a .eng path")
+    parser.add_argument("--model", choices=MODELS, default="finite")
+    parser.add_argument("--angle", default=None, help=f"launch angle in degrees, or auto (default: {angle_default})")
+    parser.add_argument("--launcher-config", default=str(CONFIG_DIR / "launcher.yaml"))
+    parser.add_argument("--bot-config", default=str(CONFIG_DIR / "bot.yaml"))
+    parser.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    allow_negative_numbers(parser)
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--depth", type=float, help="floor depth H (m, positive) with --lip-distance: the paper's case")
+    where.add_argument("--site", type=float, nargs=2, metavar=("X", "Z"), help="site in the launch frame (m)")
+    where.add_argument("--range", type=float, help="rangefinder range (m), with --elevation")
+    parser.add_argument("--elevation", type=float, help="rangefinder elevation (deg, below horizon < 0)")
+    parser.add_argument(
+        "--lip-distance", type=float, help=f"near lip distance d (m, default {DEFAULT_LIP_DISTANCE_M:g})"
+    )
+    parser.add_argument("--far-wall", type=float, help=f"far wall distance (m, default lip + {DEFAULT_PIT_WIDTH_M:g})")
+    parser.add_argument("--overhang", type=float, help="far wall overhang (m, default 0)")
+    parser.add_argument(
+        "--scenario",
+        help="scenario name in config/scenarios or a YAML path, with --site or --range: its geometry: section "
+        "is the pit (instead of --lip-distance/--far-wall/--overhang)",
+    )
+    add_solver_options(parser)
     add_common(parser)
 
 
@@ -162,13 +205,26 @@ def _solve(args: argparse.Namespace) -> LaunchSolution:
     motor = load_motor(args.motor)
     launcher = load_launcher(args.launcher_config)
     bot = load_bot(args.bot_config)
-    config = SolverConfig(
-        model=args.model, stop_height_m=args.stop_height, max_touchdown_speed_mps=args.max_touchdown_speed
-    )
+    config = solver_config_from_args(args, args.model)
     angle = parse_angle(args.angle, args.model)
+    pit_flags = [
+        f
+        for f, v in (
+            ("--lip-distance", args.lip_distance),
+            ("--far-wall", args.far_wall),
+            ("--overhang", args.overhang),
+        )
+        if v is not None
+    ]
+    if args.scenario and (args.depth is not None or pit_flags):
+        given = "--depth" if args.depth is not None else ", ".join(pit_flags)
+        raise InputError(f"--scenario gives the pit; it cannot be combined with {given} (use --site or --range)")
+    lip = DEFAULT_LIP_DISTANCE_M if args.lip_distance is None else args.lip_distance
     if args.depth is not None:
+        if args.overhang is not None:
+            raise InputError("--overhang needs --site or --range (the paper's --depth case has a vertical far wall)")
         return solve_lip_depth(
-            args.lip_distance,
+            lip,
             args.depth,
             motor,
             gravity_mps2=args.gravity,
@@ -185,14 +241,13 @@ def _solve(args: argparse.Namespace) -> LaunchSolution:
     else:
         site = LaunchSite(args.site[0], args.site[1])
     if args.scenario:
-        geometry, _data = load_scenario_geometry(args.scenario)
+        geometry, _data = load_scenario_geometry(scenario_path(args.scenario, CONFIG_DIR))
     else:
-        far = args.lip_distance + DEFAULT_PIT_WIDTH_M if args.far_wall is None else args.far_wall
         geometry = PitGeometry(
-            lip_distance_m=args.lip_distance,
+            lip_distance_m=lip,
             floor_depth_m=max(-site.z_m, 1e-3),
-            far_wall_distance_m=far,
-            overhang_m=args.overhang,
+            far_wall_distance_m=lip + DEFAULT_PIT_WIDTH_M if args.far_wall is None else args.far_wall,
+            overhang_m=0.0 if args.overhang is None else args.overhang,
         )
     return solve(
         site, geometry, motor, gravity_mps2=args.gravity, angle_rad=angle, bot=bot, launcher=launcher, config=config

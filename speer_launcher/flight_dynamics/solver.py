@@ -54,6 +54,7 @@ from speer_launcher.flight_dynamics.plan import (
 )
 
 MODELS = ("finite", "impulsive", "paper")
+DEFAULT_PIT_WIDTH_M = 65.0  # far wall this far past the lip when none is given (Marius Hills hole, Haruyama 2009)
 G0 = 9.80665
 MAX_GRAVITY_MPS2 = 100.0  # 10 g: no body SPEER could fly on; beyond it the arithmetic overflows
 MAX_DISTANCE_M = 1.0e9  # sites, lips and depths beyond this are not pits (and overflow the coast maths)
@@ -236,7 +237,7 @@ def solve_lip_depth(
     if max(d, h) > MAX_DISTANCE_M:
         raise InputError(f"lip_distance_m and depth_m must be within {MAX_DISTANCE_M:g} m, got {d}, {h}")
     far = (
-        d + 65.0
+        d + DEFAULT_PIT_WIDTH_M
         if far_wall_distance_m is None
         else require_finite("far_wall_distance_m", far_wall_distance_m, positive=True)
     )
