@@ -1,5 +1,6 @@
 """Solver numbers pinned: paper checks, the D12 side impulse, the 40 m and 80 m pits, refusals."""
 
+import dataclasses
 import math
 
 import pytest
@@ -146,12 +147,18 @@ def test_stop_height_rests_above_the_floor_then_falls():
 
 
 def test_cone_phase_puts_residual_in_plane():
+    """The phase turns the curve's residual side impulse into the launch plane, where beta and
+    phi absorb it. The same plan flown with a phase that ignores it (0), or a quarter-turn off,
+    lands hard and metres out of plane."""
     sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
-    naive = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, angle_rad=DEG45)
-    shifted = type(naive)(**{**naive.__dict__, "cone_phase_rad": naive.cone_phase_rad + math.pi / 2})
-    bad, _v, _p = replay(shifted, D12, 0.04)
-    good, _v, _p = replay(sol, D12, 0.04)
-    assert bad > 1.0 > 0.2 > good  # a quarter-turn phase error leaves the side impulse as speed
+    good, v, p = replay(sol, D12, 0.04)
+    assert good < 0.1 and abs(v[1]) < 0.01 and abs(p[1]) < 0.01
+    assert abs(math.remainder(sol.cone_phase_rad, 2 * math.pi)) > math.radians(45.0)  # far from naive
+    naive, vn, pn = replay(dataclasses.replace(sol, cone_phase_rad=0.0), D12, 0.04)
+    assert naive > 1.0 and abs(vn[1]) > 1.0 and abs(pn[1]) > 2.0
+    _s, vp, _p = replay(dataclasses.replace(sol, cone_phase_rad=sol.cone_phase_rad + math.pi / 2), D12, 0.04)
+    _s, vm, _p = replay(dataclasses.replace(sol, cone_phase_rad=sol.cone_phase_rad - math.pi / 2), D12, 0.04)
+    assert vp[1] < -1.0 and vm[1] > 1.0  # a quarter-turn either way: out of plane to either side
 
 
 def test_auto_angle_reaches_site():

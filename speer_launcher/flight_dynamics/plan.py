@@ -8,9 +8,7 @@ wheel speeds, attitude, ignition time) and never calls the solver's formulas to 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 
 class InputError(ValueError):
@@ -82,11 +80,6 @@ class PitGeometry:
                 f"({self.lip_distance_m})"
             )
 
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any]) -> PitGeometry:
-        return cls(**{k: float(data[k]) for k in data})
-
-
 @dataclass(frozen=True)
 class BotParams:
     """The bot as launched: mass includes the loaded motor."""
@@ -133,11 +126,6 @@ class LauncherParams:
             raise InputError(f"launcher launch angle range must satisfy 0 < min < max < pi/2, got [{lo}, {hi}]")
         if self.max_cone_angle_rad > math.pi / 2:
             raise InputError(f"launcher max_cone_angle_rad must be <= pi/2, got {self.max_cone_angle_rad}")
-
-    @classmethod
-    def from_mapping(cls, data: Mapping[str, Any]) -> LauncherParams:
-        return cls(**{k: float(data[k]) for k in data})
-
 
 @dataclass(frozen=True)
 class LaunchSolution:

@@ -143,30 +143,15 @@ class _Burn:
 
 
 def _check_inputs(g: float, bot: BotParams, launcher: LauncherParams, motor: Motor) -> float:
+    """Gravity, and the bot against its motor. BotParams and LauncherParams validate their own
+    fields when built (plan.py), so a launcher here is already a possible one."""
     g = require_finite("gravity_mps2", g, positive=True)
     if g > MAX_GRAVITY_MPS2:
         raise InputError(f"gravity_mps2 must be <= {MAX_GRAVITY_MPS2:g} m/s^2, got {g}")
+    if not isinstance(bot, BotParams) or not isinstance(launcher, LauncherParams):
+        raise InputError("bot must be a BotParams and launcher a LauncherParams")
     if bot.mass_kg <= motor.propellant_mass_kg:
         raise InputError(f"bot mass_kg {bot.mass_kg} must exceed the motor's propellant {motor.propellant_mass_kg} kg")
-    for name in (
-        "spring_constant_npm",
-        "spring_efficiency",
-        "max_compression_m",
-        "max_spring_force_n",
-        "stepper_microsteps_per_m",
-        "wheel_radius_m",
-        "wheel_max_speed_radps",
-        "max_cone_angle_rad",
-    ):
-        require_finite(f"launcher {name}", getattr(launcher, name), positive=True)
-    for name in ("spring_mass_kg", "plate_mass_kg"):
-        require_finite(f"launcher {name}", getattr(launcher, name), non_negative=True)
-    lo = require_finite("launcher min_launch_angle_rad", launcher.min_launch_angle_rad)
-    hi = require_finite("launcher max_launch_angle_rad", launcher.max_launch_angle_rad)
-    if not 0.0 < lo <= hi < math.pi / 2:
-        raise InputError(f"launch angle limits must satisfy 0 < min <= max < 90 deg, got {lo}, {hi} rad")
-    if launcher.spring_efficiency > 1.0:
-        raise InputError(f"launcher spring_efficiency must be <= 1, got {launcher.spring_efficiency}")
     return g
 
 
@@ -372,16 +357,12 @@ def _pick_spin(ctx: _Context, phi: float) -> tuple[float, list[str]]:
     return ctx.config.spin_direction * w, problems
 
 
-def _ballistic_state(v0: float, th: float, t: float, g: float) -> tuple[float, float, float, float]:
-    return ballistics.state_at(t, v0, th, g)
-
-
 def _finite_residual(
     ctx: _Context, th: float, tables: BurnTables, spin: tuple[complex, complex] | None, sigma: int, v0: float, ti: float
 ) -> tuple[np.ndarray, _Burn]:
     """Miss (x, z) of the burn-end position for unknowns (v0, t_i); spin None = scale mode."""
     g, tb = ctx.g, tables.burn_time_s
-    x, z, vx, vz = _ballistic_state(v0, th, ti, g)
+    x, z, vx, vz = ballistics.state_at(ti, v0, th, g)
     qx, qz = -vx, g * tb - vz  # the in-plane delta-v the thrust must give
     qn = math.hypot(qx, qz)
     q_ang = math.atan2(qz, qx)
@@ -623,7 +604,7 @@ def impulse_needed(ctx: _Context, th: float, *, rocket: bool = False) -> float:
         if err > 1e-4:
             raise InputError(f"finite-burn solve did not converge for this site (miss {err:.3g} m)")
         return b.scale * ctx.motor.total_impulse_ns
-    _x, _z, vx, vz = _ballistic_state(v0, th, t_f, g)
+    _x, _z, vx, vz = ballistics.state_at(t_f, v0, th, g)
     vf = math.hypot(vx, vz)
     if ctx.config.model == "paper" and not rocket:
         return m0 * vf
@@ -667,7 +648,7 @@ def _trajectory(ctx: _Context, th: float, tables: BurnTables, b: _Burn, omega: f
     tc = np.linspace(0.0, max(b.t_ign, 0.0), 200)
     c, s = math.cos(th), math.sin(th)
     coast = np.column_stack([b.v0 * c * tc, 0 * tc, b.v0 * s * tc - 0.5 * g * tc * tc])
-    x, z, vx, vz = _ballistic_state(b.v0, th, b.t_ign, g)
+    x, z, vx, vz = ballistics.state_at(b.t_ign, b.v0, th, g)
     tau = tables.t
     a3, p3, q3 = coning.axis_vectors(b.beta)
     ka = math.cos(b.phi) * b.scale  # scale mode (infeasible report): mass effect neglected
@@ -727,7 +708,7 @@ def _impulsive(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
     g, m0 = ctx.g, ctx.bot.mass_kg
     v0 = ballistics.launch_speed(ctx.site.x_m, ctx.target_z, th, g)
     t_f = ballistics.time_to_height(ctx.target_z, v0, th, g)
-    _x, _z, vx, vz = _ballistic_state(v0, th, t_f, g)
+    _x, _z, vx, vz = ballistics.state_at(t_f, v0, th, g)
     vf = math.hypot(vx, vz)
     motor = ctx.motor
     c = motor.exhaust_velocity_mps
@@ -783,7 +764,7 @@ def _common(
     g = ctx.g
     x_spring = _compression(ctx, v0, th)
     t_coast = ballistics.time_to_height(ctx.target_z, v0, th, g)
-    _x, _z, vx, vz = _ballistic_state(v0, th, t_coast, g)
+    _x, _z, vx, vz = ballistics.state_at(t_coast, v0, th, g)
     d = ctx.geometry.lip_distance_m
     lip = ballistics.height_at(d, v0, th, g) - ctx.geometry.lip_height_m - ctx.radius
     far = _far_wall_clearance(ctx, xz)
