@@ -3,7 +3,7 @@
 Trade studies: `--set KEY=VALUE` (repeatable) overrides a LauncherParams field of the launcher as
 built, for the planner (config/launcher.yaml) and the world's truth (that file plus the scenario's
 `truth:` section) alike, e.g. `--set wheel_max_speed_radps=37.7` for wheels 3x faster; `--stop-height` and
-`--max-touchdown-speed` are solver options (SolverConfig)."""
+`--max-touchdown-speed` are the solver options of `speer solve` (add_solver_options)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import sys
 from dataclasses import fields
 from typing import Any
 
+from speer_launcher.cli.solve import add_solver_options, solver_config_from_args
 from speer_launcher.flight_dynamics.plan import InputError, LauncherParams, require_finite
-from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import montecarlo, scenario
 
 LAUNCHER_KEYS = tuple(f.name for f in fields(LauncherParams))
@@ -48,20 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="override a launcher parameter of the planner and the true world alike (repeatable): "
         + ", ".join(LAUNCHER_KEYS),
     )
-    parser.add_argument(
-        "--stop-height",
-        type=float,
-        default=0.0,
-        metavar="M",
-        help="solver: rest this high above floor contact at burn end, then free fall (m, default 0)",
-    )
-    parser.add_argument(
-        "--max-touchdown-speed",
-        type=float,
-        default=SolverConfig.max_touchdown_speed_mps,
-        metavar="MPS",
-        help=f"solver: refuse plans predicted to land faster (m/s, default {SolverConfig.max_touchdown_speed_mps:g})",
-    )
+    add_solver_options(parser)  # --stop-height, --max-touchdown-speed, shared with `speer solve`
 
 
 def launcher_overrides(items: list[str]) -> dict[str, float]:
@@ -118,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         overrides = launcher_overrides(args.set)
-        solver = SolverConfig(stop_height_m=args.stop_height, max_touchdown_speed_mps=args.max_touchdown_speed)
+        solver = solver_config_from_args(args)
         res = montecarlo.run(
             args.scenario,
             args.runs,
