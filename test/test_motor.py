@@ -41,6 +41,13 @@ def test_parses_minimal_file():
     assert m.total_impulse_ns == pytest.approx(0.25 + 2.0 + 0.25)
 
 
+def test_accepts_an_explicit_leading_zero_point_once():
+    """Many RASP files start their data with the implied '0 0' line."""
+    m = parse_eng("X1 24 70 0-3 0.01 0.03 Acme\n0 0\n0.1 5\n0.5 5\n0.6 0\n")
+    assert m.times_s == (0.0, 0.1, 0.5, 0.6) and m.thrusts_n == (0.0, 5.0, 5.0, 0.0)
+    assert m.total_impulse_ns == pytest.approx(parse_eng(GOOD).total_impulse_ns)
+
+
 @pytest.mark.parametrize(
     ("text", "where", "why"),
     [
@@ -53,6 +60,8 @@ def test_parses_minimal_file():
         ("X1 24 70 0 0.01 0.03 A\n0.1 5\n0.2 0\n0.3 1\n", ":4", "after the zero-thrust"),
         ("X1 24 70 0 0.01 0.03 A\n0.1 5 7\n0.2 0\n", ":2", "2 fields"),
         ("; only a comment\n", "", "no header"),
+        ("X1 24 70 0 0.01 0.03 A\n0 0\n0 0\n0.1 5\n0.2 0\n", ":3", "does not increase"),
+        ("X1 24 70 0 0.01 0.03 A\n0 3\n0.1 5\n0.2 0\n", ":2", "must have zero thrust"),
     ],
 )
 def test_rejects_malformed_with_line_and_reason(text, where, why):

@@ -1,7 +1,8 @@
 """Solid motors from RASP `.eng` thrust curves.
 
-The curve is piecewise linear through the file's points with the implied (0 s, 0 N) start; the
-last point has zero thrust and its time is the burn time. Propellant leaves in proportion to the
+The curve is piecewise linear through the file's points with the implied (0 s, 0 N) start (a
+file may also spell that start out as its first data line, once); the last point has zero thrust
+and its time is the burn time. Propellant leaves in proportion to the
 impulse delivered so far (mass flow = m_prop * T(t) / J), the usual assumption for a solid grain
 with a constant exhaust velocity. The parser is strict because a silently mangled curve would
 land a bot hard: every rejection names the line and the reason.
@@ -123,6 +124,7 @@ def parse_eng(text: str, source: str = "<string>") -> Motor:
     times: list[float] = [0.0]
     thrusts: list[float] = [0.0]
     last_line = 0
+    explicit_start = False
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split(";", 1)[0].strip()
         if not line:
@@ -149,6 +151,13 @@ def parse_eng(text: str, source: str = "<string>") -> Motor:
             raise MotorFileError(f"{where}: a data line needs 2 fields (time thrust), got {len(fields)}")
         t = _number(fields[0], "time (s)", where)
         f = _number(fields[1], "thrust (N)", where)
+        if t == 0.0 and len(times) == 1 and not explicit_start:
+            if f != 0.0:
+                raise MotorFileError(
+                    f"{where}: the point at 0 s must have zero thrust (the curve starts at 0 N), got {f} N"
+                )
+            explicit_start = True  # many RASP files spell out the implied (0, 0) start: accept it once
+            continue
         if t <= times[-1]:
             raise MotorFileError(f"{where}: time {t} s does not increase (previous {times[-1]} s)")
         if f < 0.0:
