@@ -185,6 +185,35 @@ def test_envelope_help_states_its_real_default(capsys):
     assert "default: 45" in text and "auto;" not in text
 
 
+@pytest.mark.parametrize(
+    ("line", "why"),
+    [
+        ("spring_efficiency: abc", "spring_efficiency: expected a number, got 'abc'"),
+        ("spring_efficiency: true", "spring_efficiency: expected a number, got True"),
+        ("spring_efficiency: [1, 2]", "spring_efficiency: expected a number"),
+        ("spring_efficiency: 1.5", "spring_efficiency must be within (0, 1]"),
+        ("spring_eficiency: 0.9", "unknown key(s) spring_eficiency"),
+    ],
+)
+def test_bad_config_file_names_the_file_and_the_key(capsys, tmp_path, repo, line, why):
+    text = (repo / "config" / "launcher.yaml").read_text(encoding="utf-8").splitlines()
+    bad = tmp_path / "launcher.yaml"
+    bad.write_text("\n".join(line if t.startswith("spring_efficiency:") else t for t in text), encoding="utf-8")
+    assert main(["solve", "--site", "17", "-40", "--launcher-config", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert str(bad) in err and why in err and "\n" not in err
+
+
+def test_scenario_geometry_missing_key_is_named(tmp_path):
+    from speer_launcher.flight_dynamics.config_files import load_scenario_geometry
+    from speer_launcher.flight_dynamics.plan import InputError
+
+    path = tmp_path / "pit.yaml"
+    path.write_text("geometry:\n  lip_distance_m: 5\n  floor_depth_m: 40\n", encoding="utf-8")
+    with pytest.raises(InputError, match=r"missing key.*far_wall_distance_m"):
+        load_scenario_geometry(path)
+
+
 def test_envelope_json(capsys):
     assert main(["envelope", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

@@ -3,7 +3,7 @@ frozen dataclasses, so bad files fail as InputError naming the file and the key.
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import MISSING, fields
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -35,9 +35,20 @@ def _build(cls: type[T], data: Any, where: str) -> T:
     unknown = sorted(set(data) - known)
     if unknown:
         raise InputError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+    values: dict[str, float] = {}
+    for k, v in data.items():
+        if isinstance(v, bool) or not isinstance(v, int | float | str):
+            raise InputError(f"{where}: {k}: expected a number, got {v!r}")
+        try:
+            values[k] = float(v)
+        except ValueError:
+            raise InputError(f"{where}: {k}: expected a number, got {v!r}") from None
+    missing = sorted(f.name for f in fields(cls) if f.name not in values and f.default is MISSING)  # type: ignore[arg-type]
+    if missing:
+        raise InputError(f"{where}: missing key(s) {', '.join(missing)}")
     try:
-        return cls(**{k: float(v) for k, v in data.items()})
-    except (TypeError, ValueError) as exc:
+        return cls(**values)
+    except ValueError as exc:  # InputError from the dataclass's own checks: it names the field
         raise InputError(f"{where}: {exc}") from None
 
 
