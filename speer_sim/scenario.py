@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics import motor as _motor
 from speer_launcher.flight_dynamics.motor import Motor
 from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
@@ -26,9 +27,8 @@ from speer_sim.thrust import ThrustCurve, from_motor
 from speer_sim.truth import Truth, TruthError
 from speer_sim.truth import from_mapping as truth_from_mapping
 
-REPO = Path(__file__).resolve().parents[1]
-SCENARIO_DIR = REPO / "config" / "scenarios"
-MOTOR_DIR = REPO / "config" / "motors"
+SCENARIO_DIR = config_dir() / "scenarios"
+MOTOR_DIR = config_dir() / "motors"
 GEOMETRY_FIELDS = ("lip_distance_m", "floor_depth_m", "far_wall_distance_m", "lip_height_m", "overhang_m")
 
 

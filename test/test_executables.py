@@ -39,12 +39,16 @@ def test_executable_resolves_and_runs(exe: str, executor: object, make_node: obj
     path = ros2_run_path(exe)
     assert path.is_file() and os.access(path, os.X_OK), f"{path} missing or not executable"
     watcher = make_node("exe_watcher")  # type: ignore[operator]
-    before = set(watcher.get_node_names())
-    proc = subprocess.Popen([str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/")
+    ns = f"/exe_test_{exe}"  # the executable's nodes, and only they, land in this namespace
+
+    def in_ns() -> set[str]:
+        return {name for name, namespace in watcher.get_node_names_and_namespaces() if namespace == ns}
+
+    proc = subprocess.Popen([str(path), "--ros-args", "-r", f"__ns:={ns}"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd="/")
     try:
         spin_until(  # type: ignore[operator]
-            lambda: proc.poll() is not None or bool(set(watcher.get_node_names()) - before),
-            30.0, f"{exe} to exit or join the graph",
+            lambda: proc.poll() is not None or bool(in_ns()), 30.0, f"{exe} to exit or join the graph"
         )
         if proc.poll() is not None:
             _, err = proc.communicate(timeout=10)
@@ -52,14 +56,10 @@ def test_executable_resolves_and_runs(exe: str, executor: object, make_node: obj
             assert proc.returncode == 3, f"{exe} exited {proc.returncode}: {err}"
             assert len(lines) == 1 and lines[0].startswith(f"{exe}: not built yet: "), err
         else:
-            joined = set(watcher.get_node_names()) - before
             proc.send_signal(signal.SIGINT)
             proc.wait(timeout=15)
             assert proc.returncode == 0, proc.stderr.read() if proc.stderr else ""
-            # the nodes that joined were this process's: they leave the graph with it
-            spin_until(  # type: ignore[operator]
-                lambda: not (joined & set(watcher.get_node_names())), 15.0, f"{sorted(joined)} to leave the graph"
-            )
+            spin_until(lambda: not in_ns(), 15.0, f"{exe}'s nodes to leave the graph")  # type: ignore[operator]
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -124,3 +124,20 @@ def test_out_of_range_parameter_stops_node_at_start_with_its_range() -> None:
     assert proc.returncode == 2
     assert "gain" in proc.stderr and "[0, 10]" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_config_dir_override_reaches_the_solver_and_the_sim(tmp_path: Path) -> None:
+    """SPEER_CONFIG_DIR points every loader (motors, launcher, scenarios) at another config tree."""
+    import shutil
+
+    repo = HERE.parent
+    cfg = tmp_path / "config"
+    shutil.copytree(repo / "config", cfg)
+    d12 = (cfg / "motors" / "Estes_D12.eng").read_text()
+    (cfg / "motors" / "Bench_C99.eng").write_text(d12.replace("D12 24 70", "C99 24 70", 1))
+    cmd = [sys.executable, "-m", "speer_launcher.cli", "envelope", "--motor", "C99", "--json"]
+    env = dict(os.environ, PYTHONPATH=str(repo))
+    assert subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60).returncode == 2
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(env, SPEER_CONFIG_DIR=str(cfg)), timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert '"motor": "C99"' in proc.stdout

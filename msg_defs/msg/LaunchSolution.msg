@@ -27,7 +27,7 @@ float64[2] wheel_speeds_radps    # rad/s, spin wheel 0 (about b_z) and wheel 1 (
                                  # a right-handed body rate +w r_w / r_b about +b_z (0), +b_y (1)
 float64 ignition_time_s          # s after release
 float64 burn_time_s              # s, motor burn duration
-float64 predicted_touchdown_speed_mps  # m/s, solver-predicted speed at floor contact
+float64 predicted_touchdown_speed_mps  # m/s, solver-predicted speed at floor contact (NaN: not predicted, impulsive/paper)
 float64 lip_clearance_m          # m, height of the bot's lowest point above the lip at the lip
 float64 impulse_required_ns      # N*s, impulse along a needed to null the velocity
 float64 impulse_available_ns     # N*s, motor total impulse

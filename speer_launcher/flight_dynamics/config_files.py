@@ -9,9 +9,10 @@ from typing import Any, TypeVar
 
 import yaml
 
+from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, PitGeometry
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+CONFIG_DIR = config_dir()
 T = TypeVar("T")
 
 

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics.plan import InputError
 
-MOTOR_DIR = Path(__file__).resolve().parents[2] / "config" / "motors"
+MOTOR_DIR = config_dir() / "motors"
 
 
 class MotorFileError(InputError):
