@@ -190,3 +190,33 @@ def test_unplannable_site_answers_false_and_the_node_lives(ros_context, executor
     assert not res.success and "stroke rounds to 0 microsteps" in res.message
     res = _call(executor, spin_until, client, _site(17.0, -40.0), angle=math.radians(45.0))
     assert res.message.startswith(("ok", "infeasible")) and node.input_errors == 1
+
+
+def test_sites_in_another_frame_are_refused_and_plans_are_stamped_launcher(
+    ros_context, executor, spin_until, make_node
+):
+    """The solver never transforms: a site in 'map' used to be solved as if it were in the
+    launcher frame and the plan stamped 'map'."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from speer_msgs.msg import LaunchSolution
+
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    node = add_node(executor, TrajectorySolverNode(context=ros_context))
+    client = make_node("solver_client")
+    site = _site(17.0, -40.0)
+    site.header.frame_id = "map"
+    res = _call(executor, spin_until, client, site, angle=math.radians(45.0))
+    assert not res.success and "input error" in res.message and "'map'" in res.message
+    assert node.input_errors == 1 and node.solves == 0 and node.latest is None
+    got = []
+    qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    client.create_subscription(LaunchSolution, "solution", got.append, qos)
+    for frame in ("launcher", ""):
+        site.header.frame_id = frame
+        res = _call(executor, spin_until, client, site, angle=math.radians(45.0))
+        assert res.success, res.message
+        assert res.solution.header.frame_id == "launcher"
+    spin_until(lambda: len(got) >= 1, what="latched solution")
+    assert all(m.header.frame_id == "launcher" for m in got)
+    assert node.solves == 2 and node.input_errors == 1

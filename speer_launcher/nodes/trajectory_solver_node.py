@@ -4,8 +4,9 @@
 A thin rclpy shell over speer_launcher.flight_dynamics.solver: parameters (validated, with ranges,
 at start and on set) pick the model, motor, gravity, the launcher and bot files and the pit, which
 comes from a scenario YAML's `geometry:` section when `scenario` is set, else from the
-lip/floor/far-wall parameters. Solutions are stamped in the `launcher` frame (origin at the tube
-exit, x toward the pit, z up) unless the site names its own frame.
+lip/floor/far-wall parameters. The solver does not transform: a site must be in the `launcher`
+frame (origin at the tube exit, x toward the pit, z up; an empty frame_id means that frame), any
+other frame is refused as an input error naming it, and solutions are always stamped `launcher`.
 """
 
 from __future__ import annotations
@@ -171,7 +172,11 @@ def solution_to_msg(sol: LaunchSolution, site_id: int = 0) -> LaunchSolutionMsg:
 
 
 def site_from_msg(site: LandingSite) -> LaunchSite:
-    """The site's position if it is set, else its range and elevation."""
+    """The site's position if it is set, else its range and elevation; InputError if the site is
+    in a frame other than the launcher's (nothing here transforms between frames)."""
+    frame = site.header.frame_id
+    if frame not in ("", FRAME_ID):
+        raise InputError(f"site frame_id {frame!r} is not {FRAME_ID!r} (the solver does not transform frames)")
     p = site.position
     if p.x != 0.0 or p.z != 0.0:
         return LaunchSite(p.x, p.z)
@@ -238,7 +243,7 @@ class TrajectorySolverNode(Node):
     def _publish(self, sol: LaunchSolution, site: LandingSite) -> LaunchSolutionMsg:
         msg = solution_to_msg(sol, site.site_id)
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = site.header.frame_id or FRAME_ID
+        msg.header.frame_id = FRAME_ID
         self.latest = sol
         self.solves += 1
         self.refusals += 0 if sol.feasible else 1
