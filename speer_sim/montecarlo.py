@@ -32,7 +32,7 @@ from speer_sim.flight import FlightConfig, FlightResult, fly
 from speer_sim.imu_model import G0
 from speer_sim.raycast import cast
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
-from speer_sim.spin_transfer import body_rates, loading_attitude
+from speer_sim.spin_transfer import body_rates, launch_to_terrain, loading_attitude
 from speer_sim.spring_launch import launch
 from speer_sim.truth import Truth
 
@@ -306,9 +306,11 @@ def fly_plans(
     mass = np.full(m, tr.bot.mass_kg)
     stroke = launch(tr.spring(), compression, eta, theta, mass, sc.gravity_mps2, record_pulse=True)
     v0 = stroke.speed_mps
+    # the plan is in the launch frame; the world flies in the terrain frame (spin_transfer.py)
     az = sc.launcher_pose.azimuth_rad
+    q_az = np.broadcast_to(launch_to_terrain(az), (m, 4))
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
-    q0 = np.array([plan_loading_attitude(p) for p in ps])
+    q0 = quat_mul(q_az, np.array([plan_loading_attitude(p) for p in ps]))
     w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], tr.bot.radius_m, lt.wheel_radius_m)
     # loading roll error about the thrust axis; then the latch opens dt off the command while the
     # wheels keep spinning the bot, so it leaves the tube advanced by w dt. Its ignition clock starts
@@ -329,9 +331,8 @@ def fly_plans(
     speed[idx[~(res.touched & det.launch_detected)]] = np.nan
     clock[idx] = det.exit_error_s
     err[idx] = np.hypot(res.p[:, 0] - tx, res.p[:, 1] - ty)
-    a = np.stack(
-        [np.cos([p.thrust_axis_rad for p in ps]), np.zeros(m), np.sin([p.thrust_axis_rad for p in ps])], axis=-1
-    )
+    ax = np.array([p.thrust_axis_rad for p in ps])
+    a = quat_rotate(q_az, np.stack([np.cos(ax), np.zeros(m), np.sin(ax)], axis=-1))  # plan's axis, terrain frame
     w_i = quat_rotate(q0, w_b)
     cosang = np.sum(w_i * a, axis=-1) / np.maximum(np.linalg.norm(w_i, axis=-1), 1e-12)
     axis_err[idx] = np.arccos(np.clip(np.abs(cosang), -1.0, 1.0))

@@ -96,9 +96,9 @@ def sphere_inertia(mass_kg: FloatArray | float, radius_m: float) -> FloatArray:
 class BodyState:
     """States of N bots (arrays with leading dimension N)."""
 
-    p: FloatArray  # (N, 3) position, launch frame (m)
+    p: FloatArray  # (N, 3) position, terrain frame (m; spin_transfer.py)
     v: FloatArray  # (N, 3) velocity (m/s)
-    q: FloatArray  # (N, 4) attitude body -> launch frame
+    q: FloatArray  # (N, 4) attitude body -> terrain frame
     w_b: FloatArray  # (N, 3) angular velocity in body axes (rad/s)
     m: FloatArray  # (N,) mass (kg)
 

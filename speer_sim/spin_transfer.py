@@ -8,6 +8,13 @@ were right, the spin would be along the plan's mean-thrust axis a with the thrus
 phase at ignition: the attitude at ignition from the plan's cone definition, rotated back by the
 plan's spin over the ignition time. The angular velocity the bot actually gets comes only from the
 wheel speeds through this transfer, never from the plan's spin rate.
+
+Frames. The plan lives in the launch frame: x horizontal along the launcher's azimuth (toward the
+pit), y left, z up, origin at the tube exit. The simulated world (terrain, target, ray casts, the
+bot's truth) lives in the terrain frame: the scenario's frame, same origin and z, with the launch
+frame's x at `launcher_pose.azimuth_deg` left of its x. Everything a plan gives in the launch frame
+(loading attitude, thrust axis, launch direction) enters the world rotated by Rz(azimuth):
+`launch_to_terrain`.
 """
 
 from __future__ import annotations
@@ -20,6 +27,12 @@ from numpy.typing import NDArray
 from speer_sim.rigid_body import quat_from_matrix
 
 FloatArray = NDArray[np.float64]
+
+
+def launch_to_terrain(azimuth_rad: float) -> FloatArray:
+    """Quaternion (4,) of Rz(azimuth): launch-frame vectors and attitudes into the terrain frame
+    (q_terrain = launch_to_terrain(az) * q_launch)."""
+    return np.array([math.cos(0.5 * azimuth_rad), 0.0, 0.0, math.sin(0.5 * azimuth_rad)])
 
 
 def _rot_axis(axis: FloatArray, angle: float) -> FloatArray:

@@ -2,6 +2,11 @@
 
 Takes actuator events (elevation, preload, wheel speeds, loading attitude, release, ignition) and
 answers truth queries at any sim time: the bot's state, its true IMU signals, the rangefinder's ray.
+
+Frames (spin_transfer.py): commands come in the launch frame (the loading attitude is the plan's,
+x along the launcher's azimuth); truth is answered in the terrain frame (the scenario's: terrain,
+target and ray casts), which is the launch frame rotated by Rz(azimuth). BotTruth p, v, q are
+terrain-frame (q: body -> terrain), w_b body axes.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from speer_sim.flight import FlightConfig, FlightResult, fly
 from speer_sim.imu_model import ImuTruth
 from speer_sim.raycast import boresight, cast_one
 from speer_sim.rigid_body import BodyState, quat_exp, quat_mul
-from speer_sim.spin_transfer import body_rates
+from speer_sim.spin_transfer import body_rates, launch_to_terrain
 from speer_sim.spring_launch import launch
 from speer_sim.truth import Truth
 
@@ -39,7 +44,7 @@ class BotTruth:
     phase: str  # loaded | flying | landed
     p: FloatArray
     v: FloatArray
-    q: FloatArray  # scalar first
+    q: FloatArray  # scalar first, body -> terrain frame
     w_b: FloatArray
 
 
@@ -56,7 +61,7 @@ class SimWorld:
         self.elevation_rad = math.radians(45.0)
         self.compression_m = 0.0
         self.wheels = (0.0, 0.0)
-        self.q_load = np.array([1.0, 0.0, 0.0, 0.0])
+        self.q_load = np.array([1.0, 0.0, 0.0, 0.0])  # the loader's attitude, launch frame
         self.release_t: float | None = None
         self.ignite_t: float | None = None
         self._flight: FlightResult | None = None
@@ -111,7 +116,7 @@ class SimWorld:
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
         self.release_t = t_now + self.stroke_s  # separation instant (flight t = 0)
-        q0 = quat_mul(self.q_load[None, :], quat_exp(w_b * self.stroke_s))
+        q0 = quat_mul(self._q_load_terrain()[None, :], quat_exp(w_b * self.stroke_s))
         v = v0 * np.array([[math.cos(th) * math.cos(az), math.cos(th) * math.sin(az), math.sin(th)]])
         self._state0 = BodyState(np.zeros((1, 3)), v, q0, w_b, np.full(1, self.truth.bot.mass_kg))
         self._pulse = (st.pulse_t_s, st.pulse_accel_mps2[0])
@@ -154,11 +159,15 @@ class SimWorld:
             self.sc.launcher_pose.azimuth_rad,
         )
 
+    def _q_load_terrain(self) -> FloatArray:
+        """The loading attitude (a launch-frame command) in the terrain frame."""
+        return quat_mul(launch_to_terrain(self.sc.launcher_pose.azimuth_rad)[None, :], self.q_load[None, :])[0]
+
     # --- truth queries -----------------------------------------------------------------------
     def bot(self, t_now: float) -> BotTruth:
         if self.release_t is None or self._flight is None or t_now < self.release_t:
             w = body_rates(self.wheels[0], self.wheels[1], 0.0, 0.0, self.truth.bot.radius_m, self.lp.wheel_radius_m)[0]
-            return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), self.q_load.copy(), w)
+            return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), self._q_load_terrain(), w)
         tf = t_now - self.release_t
         fr = self._flight
         if tf >= fr.t_s[0]:

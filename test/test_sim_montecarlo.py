@@ -21,6 +21,7 @@ from speer_sim.bot_timing import LaunchDetection
 from speer_sim.rigid_body import quat_conj, quat_mul, quat_rotate
 from speer_sim.spin_transfer import body_rates
 from speer_sim.spring_launch import launch
+from speer_sim.world import SimWorld
 
 
 def _quiet(n: int) -> mc.Draws:
@@ -333,3 +334,75 @@ def test_a_rangefinder_on_a_mast_sees_the_site(tmp_path: Path) -> None:
     strict = mc.summary(mc.run(str(path), 12, seed=4, workers=1, with_baseline=False, require_line_of_sight=True))
     assert strict["line_of_sight"]["blocked_fraction"] == 0.0
     assert strict["landed_fraction"] == free["landed_fraction"] > 0.0
+
+
+class _FlatFloor:
+    """A flat floor at z0 everywhere: the same ground seen along any azimuth."""
+
+    def __init__(self, z0: float) -> None:
+        self.z0 = z0
+
+    def floor_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.full(np.shape(x), self.z0)
+
+    def solid(self, p: np.ndarray, radius_m: float = 0.0) -> np.ndarray:
+        return np.asarray(p[..., 2] - radius_m < self.z0)
+
+
+def _at_azimuth(sc: scenario.Scenario, az: float, monkeypatch: pytest.MonkeyPatch) -> scenario.Scenario:
+    """sc on a flat floor, the launcher turned to az and the target turned with it."""
+    z0 = sc.target_point()[2]
+    monkeypatch.setattr(scenario.Scenario, "terrain", lambda self: _FlatFloor(z0))
+    tx, ty = sc.target_xy
+    c, s = math.cos(az), math.sin(az)
+    return replace(
+        sc, launcher_pose=replace(sc.launcher_pose, azimuth_rad=az), target_xy=(c * tx - s * ty, s * tx + c * ty)
+    )
+
+
+def test_a_plan_flies_the_same_along_any_launcher_azimuth(nominal, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    """The plan is in the launch frame: turning the launcher (and the target with it) over a flat
+    floor turns the whole flight, attitude and thrust included, and changes nothing else."""
+    sc0, plans = nominal
+    az = math.radians(20.0)
+    flat0 = _at_azimuth(sc0, 0.0, monkeypatch)
+    turned = _at_azimuth(sc0, az, monkeypatch)
+    b0 = mc.fly_plans(flat0, plans, _quiet(1))
+    b1 = mc.fly_plans(turned, plans, _quiet(1))
+    assert b0.touchdown_speed_mps[0] < 0.5 and b0.landing_error_m[0] < 0.1
+    assert b1.touchdown_speed_mps[0] == pytest.approx(b0.touchdown_speed_mps[0], abs=1e-6)
+    assert b1.landing_error_m[0] == pytest.approx(b0.landing_error_m[0], abs=1e-6)
+    assert b1.spin_axis_error_rad[0] == pytest.approx(b0.spin_axis_error_rad[0], abs=1e-9)
+    p0, p1 = b0.result.p[0], b1.result.p[0]
+    assert math.atan2(p1[1], p1[0]) - math.atan2(p0[1], p0[0]) == pytest.approx(az, abs=1e-6)
+
+
+def _world_flight(sc: scenario.Scenario, plan) -> SimWorld:  # type: ignore[no-untyped-def]
+    """The plan's commands sent to the world as the launcher's sim backends would."""
+    w = SimWorld(sc, seed=3)
+    w.set_elevation(plan.launch_angle_rad)
+    w.set_preload(sc.truth.compression_m(plan.stepper_target_microsteps))
+    w.set_wheels(*plan.wheel_speeds_radps)
+    w.load_attitude(mc.plan_loading_attitude(plan))
+    w.release(0.0)
+    assert w.release_t is not None
+    w.ignite(w.release_t + plan.ignition_time_s)
+    return w
+
+
+def test_the_world_turns_attitude_and_thrust_with_the_azimuth(nominal, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    sc0, plans = nominal
+    az = math.radians(20.0)
+    w0 = _world_flight(_at_azimuth(sc0, 0.0, monkeypatch), plans[0])
+    w1 = _world_flight(_at_azimuth(sc0, az, monkeypatch), plans[0])
+    end0, end1 = w0.bot(100.0), w1.bot(100.0)
+    assert end0.phase == end1.phase == "landed"
+    assert w0._flight is not None and w1._flight is not None
+    assert w1._flight.speed_mps[0] == pytest.approx(w0._flight.speed_mps[0], abs=1e-6)
+    c, s = math.cos(az), math.sin(az)
+    turned = np.array([c * end0.p[0] - s * end0.p[1], s * end0.p[0] + c * end0.p[1], end0.p[2]])
+    np.testing.assert_allclose(end1.p, turned, atol=1e-6)
+    # the truth's body z axis in the terrain frame is turned by the azimuth as well
+    z0 = quat_rotate(end0.q[None, :], np.array([[0.0, 0.0, 1.0]]))[0]
+    z1 = quat_rotate(end1.q[None, :], np.array([[0.0, 0.0, 1.0]]))[0]
+    np.testing.assert_allclose(z1, [c * z0[0] - s * z0[1], s * z0[0] + c * z0[1], z0[2]], atol=1e-9)

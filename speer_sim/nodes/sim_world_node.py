@@ -2,11 +2,14 @@
 
 Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Publishes `/clock`
 (rosgraph_msgs/Clock, sim time advancing `time_scale` x faster than wall time), `sim/bot_pose`
-(geometry_msgs/PoseStamped, launch frame), `sim/bot_twist` (geometry_msgs/TwistStamped: linear in the
-launch frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed),
+(geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist` (geometry_msgs/TwistStamped: linear in the
+terrain frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed),
 `sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
 `sim/range_truth` (sensor_msgs/Range along the launcher boresight). Serves `sim/ray_cast`
 (speer_msgs/RayCast: any ray into the terrain, for sensor backends). Sim backends add their own noise.
+Frames: "terrain" is the scenario's frame (origin at the tube exit, z up; terrain, target and ray
+casts), the launch frame of the plan rotated by the launcher's azimuth about z. The loading attitude
+event is a launch-frame command, as the plan gives it (world.py, spin_transfer.py).
 Rejected actuator events (non-finite or impossible values, missing values) change nothing; they are
 logged (throttled) and counted by exception name on /diagnostics.
 """
@@ -27,6 +30,7 @@ from speer_sim import scenario
 from speer_sim.world import SimWorld
 
 RAY_CAST_DEFAULT_MAX_M = 500.0
+TERRAIN_FRAME = "terrain"  # the world's truth frame (see the module docstring)
 
 PARAMS = (
     ParamSpec("scenario", "test_pit_40m", "scenario name in config/scenarios or a YAML path", read_only=True),
@@ -122,7 +126,7 @@ class SimWorldNode(Node):
         b = self.world.bot(self.sim_time_s)
         ps = pose_t()
         ps.header.stamp = c.clock
-        ps.header.frame_id = "launcher"
+        ps.header.frame_id = TERRAIN_FRAME
         ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(x) for x in b.p)
         q = ps.pose.orientation
         q.w, q.x, q.y, q.z = (float(x) for x in b.q)
