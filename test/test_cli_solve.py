@@ -220,3 +220,14 @@ def test_envelope_json(capsys):
     assert 60.0 < out["max_depth_m"] < 80.0
     assert main(["envelope", "--json", "--model", "paper", "--gravity", "1.625"]) == 0
     assert json.loads(capsys.readouterr().out)["max_depth_m"] == pytest.approx(123.5, abs=0.5)
+
+
+@pytest.mark.parametrize(("gravity", "angle"), [("0.01", ["--angle", "45"]), ("0.001", [])])
+def test_stroke_under_one_microstep_is_infeasible_exit_1(capsys, gravity, angle):
+    """A valid site the stepper cannot resolve is a launcher limit: exit 1 with the reason (it was
+    exit 2, 'bad input', at a fixed angle and exit 1 with auto)."""
+    argv = ["--site", "0.0027842239327414077", "-0.09593866794761817", "--lip-distance", "1.3367"]
+    argv += ["--far-wall", "3.1378", "--motor", "SPEER_E30", "--gravity", gravity, *angle]
+    rc, out = run_json(capsys, *argv)
+    assert rc == 1 and not out["feasible"]
+    assert "stepper resolution: stroke rounds to 0 microsteps" in out["reason"] and " um" in out["reason"]

@@ -2,6 +2,7 @@
 
 import dataclasses
 import math
+import re
 
 import pytest
 from replay import replay
@@ -226,15 +227,22 @@ def test_bad_input_names_the_input(call, name):
         call()
 
 
-def test_stroke_that_rounds_to_zero_microsteps_is_refused_as_input():
+def test_stroke_under_one_microstep_is_a_launcher_limit_not_an_input_error():
     """A site a few mm away in weak gravity needs a stroke under one microstep: v0 would be 0
-    (it used to divide by it). Fixed angle: InputError; auto: another angle, or InputError."""
+    (it used to divide by it, then was an InputError). The site is valid; the stepper's resolution
+    is a launcher limit, so the plan is refused by name with the numbers, at a fixed angle and auto."""
     e30 = load_motor("SPEER_E30")
     site, geo = LaunchSite(0.0027842239327414077, -0.09593866794761817), PitGeometry(1.3367, 0.0959, 3.1378)
-    with pytest.raises(InputError, match=r"stroke rounds to 0 microsteps.*site too close"):
-        solve(site, geo, e30, gravity_mps2=0.01, angle_rad=DEG45)
-    with pytest.raises(InputError, match="no launch angle gives a plan for this site: stroke rounds to 0"):
-        solve(site, geo, e30, gravity_mps2=0.001)
+    fixed = solve(site, geo, e30, gravity_mps2=0.01, angle_rad=DEG45)
+    assert not fixed.feasible
+    assert re.search(
+        r"stepper resolution: stroke rounds to 0 microsteps \(needs \d+\.\d\d um, one step \d+\.\d\d um\) "
+        r"at launch angle 45\.0 deg: site too close",
+        fixed.reason,
+    ), fixed.reason
+    assert fixed.stepper_target_microsteps == 0 and fixed.launch_speed_mps > 0.0
+    auto = solve(site, geo, e30, gravity_mps2=0.001)
+    assert not auto.feasible and "stepper resolution: stroke rounds to 0 microsteps" in auto.reason
     # the reviewer's case: auto finds an angle with a whole microstep, and refuses it by name
     sol = solve(site, geo, e30, gravity_mps2=0.06575392060207612)
     assert not sol.feasible and "lip collision" in sol.reason

@@ -178,7 +178,8 @@ def test_parameter_set_is_validated(ros_context, executor):
 
 
 def test_unplannable_site_answers_false_and_the_node_lives(ros_context, executor, spin_until, make_node):
-    """A site under one stepper microstep used to raise ZeroDivisionError inside the solver."""
+    """A site under one stepper microstep used to raise ZeroDivisionError inside the solver; it
+    is a launcher limit (stepper resolution), so the answer is an infeasible plan that names it."""
     from rclpy.parameter import Parameter
 
     from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
@@ -187,9 +188,11 @@ def test_unplannable_site_answers_false_and_the_node_lives(ros_context, executor
     executor.add_node(node)
     client = make_node("solver_client")
     res = _call(executor, spin_until, client, _site(0.0028, -0.096), angle=math.radians(45.0))
-    assert not res.success and "stroke rounds to 0 microsteps" in res.message
+    assert not res.success and res.message.startswith("infeasible: ")
+    assert "stepper resolution: stroke rounds to 0 microsteps" in res.message
+    assert not res.solution.feasible and node.refusals == 1
     res = _call(executor, spin_until, client, _site(17.0, -40.0), angle=math.radians(45.0))
-    assert res.message.startswith(("ok", "infeasible")) and node.input_errors == 1
+    assert res.message.startswith(("ok", "infeasible")) and node.input_errors == 0 and node.solves == 2
 
 
 def test_sites_in_another_frame_are_refused_and_plans_are_stamped_launcher(

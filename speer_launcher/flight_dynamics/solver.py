@@ -494,7 +494,10 @@ def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
         spin = tables.spin(omega)
         ends = (spin.c_end, spin.c2_end)
         for _ in range(4):
-            best = _commanded_stroke(c, th, tables, best, omega)
+            best, stroke_problem = _commanded_stroke(c, th, tables, best, omega)
+            if stroke_problem:  # the plan stays the continuous-stroke one, refused by name
+                problems = [*problems, stroke_problem]
+                break
             pos = _trajectory(c, th, tables, best, omega)["pos"]
             dip = c.target_z + c.config.burn_floor_clearance_m - float(pos[:-1, 2].min())
             if dip <= 1e-6:
@@ -514,8 +517,10 @@ def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
     return _assemble_finite(c, th, tables, best, omega, need, problems)
 
 
-def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, omega: float) -> _Burn:
-    """The burn re-aimed for the launch speed of the whole-microstep stepper target.
+def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, omega: float) -> tuple[_Burn, str]:
+    """The burn re-aimed for the launch speed of the whole-microstep stepper target, and "" - or,
+    when the stepper cannot command the stroke (it rounds to 0 microsteps, or a few microsteps
+    cannot lift the bot), b unchanged and that launcher limit as a refusal reason.
 
     v0 is fixed by the rounded stroke; t_i is re-solved for the burn-end height (the x miss left,
     a few mm, is reported as burn_end_miss_m)."""
@@ -526,9 +531,9 @@ def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, om
     v_cmd = spring.speed_for_compression(x_cmd, th, ctx.g, ctx.bot, la)
     if steps <= 0 or v_cmd <= 0.0:  # v0 would be 0: no coast to plan (and divisions by v0)
         what = "rounds to 0 microsteps" if steps <= 0 else f"of {steps} microstep(s) cannot lift the bot"
-        raise InputError(
-            f"stroke {what} (needs {x * 1e6:.2f} um, one step {1e6 / la.stepper_microsteps_per_m:.2f} um) "
-            f"at launch angle {math.degrees(th):.1f} deg: site too close"
+        return b, (
+            f"stepper resolution: stroke {what} (needs {x * 1e6:.2f} um, one step "
+            f"{1e6 / la.stepper_microsteps_per_m:.2f} um) at launch angle {math.degrees(th):.1f} deg: site too close"
         )
     spin = tables.spin(omega)
     ends = (spin.c_end, spin.c2_end)
@@ -549,7 +554,7 @@ def _commanded_stroke(ctx: _Context, th: float, tables: BurnTables, b: _Burn, om
         ti -= r / slope
         r, out = miss_z(ti)
     out.omega = omega
-    return out if abs(r) < 1e-4 else b
+    return (out if abs(r) < 1e-4 else b), ""
 
 
 def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool, *, lower_bound: bool = False) -> str:
