@@ -81,7 +81,7 @@ def _fmt(d: dict[str, Any], indent: str = "") -> str:
         f"{indent}touchdown speed p50 {f(ts['p50'])}  p95 {f(ts['p95'])}  max {f(ts['max'])} m/s\n"
         f"{indent}landing error p50 {f(le['p50'])}  p95 {f(le['p95'])} m\n"
         f"{indent}bot clock (IMU at {bc['odr_hz']:g} Hz, detected tube exit - true): mean {f(ce['mean'])}  "
-        f"sigma {f(ce['sigma'])} ms, launch not detected {bc['launch_not_detected']}"
+        f"sigma {f(ce['sigma'])} ms, launch not detected {d['no_launch_detected']} (never ignited, failed)"
     )
 
 

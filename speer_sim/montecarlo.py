@@ -269,6 +269,30 @@ def plan_loading_attitude(p: LaunchSolution) -> FloatArray:
     return loading_attitude(*cone, p.spin_rate_radps, p.ignition_time_s, p.wheel_speeds_radps)
 
 
+def _fly_split(
+    state: BodyState,
+    t_ign: FloatArray,
+    lit: NDArray[np.bool_],
+    sc: scenario.Scenario,
+    cfg: FlightConfig | None,
+    bot_radius_m: float,
+) -> FlightResult:
+    """Fly the runs with lit motors with the scenario's motor and the others with none (ignition NaN)."""
+    if lit.all():
+        return fly(state, t_ign, sc.motor, sc.gravity_mps2, sc.terrain(), cfg, bot_radius_m=bot_radius_m)
+    n = lit.size
+    out = FlightResult.unflown(n)
+    for mask, curve in ((lit, sc.motor), (~lit, None)):
+        k = np.nonzero(mask)[0]
+        if k.size == 0:
+            continue
+        t_k = t_ign[k] if curve is not None else np.zeros(k.size)
+        r = fly(state.select(k), t_k, curve, sc.gravity_mps2, sc.terrain(), cfg, bot_radius_m=bot_radius_m)
+        out.touched[k], out.t_s[k], out.p[k], out.v[k], out.q[k], out.m[k] = r.touched, r.t_s, r.p, r.v, r.q, r.m
+        out.ignition_s[k] = r.ignition_s if curve is not None else np.nan
+    return out
+
+
 def fly_plans(
     sc: scenario.Scenario,
     plans: list[LaunchSolution | None],
@@ -323,14 +347,14 @@ def fly_plans(
         stroke, theta, az, q0, w_b, sc.gravity_mps2, bt, sc.noise, d.imu_phase[idx], d.accel_bias_mps2[idx], rng_imu
     )
     t_ign = ignition_after_exit_s(np.array([p.ignition_time_s for p in ps]), det, correction)
-    # a bot that never detects its launch never ignites (inhibit): flown, then counted as failed
-    t_fly = np.where(det.launch_detected, t_ign, 0.0)
-    res = fly(state, t_fly, sc.motor, sc.gravity_mps2, sc.terrain(), cfg, bot_radius_m=tr.bot.radius_m)
+    # a bot that never detects its launch never ignites (inhibit): it coasts, motor unlit, and
+    # counts as failed (no touchdown speed, no landing error)
+    res = _fly_split(state, t_ign, det.launch_detected, sc, cfg, tr.bot.radius_m)
     tx, ty, _tz = sc.target_point()
-    speed[idx] = res.speed_mps
-    speed[idx[~(res.touched & det.launch_detected)]] = np.nan
+    ok = res.touched & det.launch_detected
+    speed[idx] = np.where(ok, res.speed_mps, np.nan)
     clock[idx] = det.exit_error_s
-    err[idx] = np.hypot(res.p[:, 0] - tx, res.p[:, 1] - ty)
+    err[idx] = np.where(det.launch_detected, np.hypot(res.p[:, 0] - tx, res.p[:, 1] - ty), np.nan)
     ax = np.array([p.thrust_axis_rad for p in ps])
     a = quat_rotate(q_az, np.stack([np.cos(ax), np.zeros(m), np.sin(ax)], axis=-1))  # plan's axis, terrain frame
     w_i = quat_rotate(q0, w_b)
@@ -429,6 +453,8 @@ def _stats(b: FlownBatch, failed: NDArray[np.bool_] | None = None) -> dict[str, 
             "max": float(finite_sp.max()) if finite_sp.size else None,
         },
         "landing_error_m": {"p50": q(err, 50), "p95": q(err, 95)},
+        # flown but never ignited (the bot missed its launch): failed, no landing error
+        "no_launch_detected": int(np.sum(b.feasible & np.isnan(b.clock_error_s))),
         "infeasible_reasons": reasons,
         "bot_clock": _clock_stats(b),
     }

@@ -406,3 +406,35 @@ def test_the_world_turns_attitude_and_thrust_with_the_azimuth(nominal, monkeypat
     z0 = quat_rotate(end0.q[None, :], np.array([[0.0, 0.0, 1.0]]))[0]
     z1 = quat_rotate(end1.q[None, :], np.array([[0.0, 0.0, 1.0]]))[0]
     np.testing.assert_allclose(z1, [c * z0[0] - s * z0[1], s * z0[0] + c * z0[1], z0[2]], atol=1e-9)
+
+
+def test_a_bot_missing_its_launch_coasts_unlit_and_fails(nominal, monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+    """Run 1's IMU never sees the launch: its motor must never fire (not at t = 0 either); it falls
+    ballistically, counts as failed and has no landing error; run 0 flies as if alone."""
+    sc, plans = nominal
+    alone = mc.fly_plans(sc, plans, _quiet(1))
+    real = mc.detect_launch
+
+    def miss_run_1(*args, **kwargs):  # type: ignore[no-untyped-def]
+        det = real(*args, **kwargs)
+        det.launch_detected[1] = False
+        det.exit_error_s[1] = det.stroke_measured_s[1] = np.nan
+        return det
+
+    monkeypatch.setattr(mc, "detect_launch", miss_run_1)
+    b = mc.fly_plans(sc, plans * 2, _quiet(2))
+    assert b.touchdown_speed_mps[0] == alone.touchdown_speed_mps[0]
+    assert b.landing_error_m[0] == alone.landing_error_m[0]
+    assert math.isnan(b.touchdown_speed_mps[1]) and math.isnan(b.landing_error_m[1])
+    assert math.isnan(b.result.ignition_s[1])
+    assert b.result.m[1] == sc.truth.bot.mass_kg  # no propellant burnt
+    # a ballistic fall from the launch velocity: vertical speed from energy alone
+    v0 = b.launch_speed_mps[1]
+    theta = plans[0].launch_angle_rad
+    vz = math.sqrt((v0 * math.sin(theta)) ** 2 - 2.0 * sc.gravity_mps2 * float(b.result.p[1, 2]))
+    assert float(np.hypot(v0 * math.cos(theta), vz)) == pytest.approx(float(b.result.speed_mps[1]), rel=1e-6)
+    run = mc.MonteCarloResult(sc.name, 2, 0, b, None, 1.0, 0.5, 0.5, mc.line_of_sight(sc, np.zeros(2)))
+    s = mc.summary(run)
+    assert s["no_launch_detected"] == 1
+    assert s["landed_fraction"] == 0.5
+    assert s["landing_error_m"]["p50"] == pytest.approx(alone.landing_error_m[0])
