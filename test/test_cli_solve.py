@@ -128,6 +128,8 @@ def test_bad_input_exits_2_with_one_line(capsys, argv, word):
         (["--site", "10", "-nan"], "z_m"),
         (["--range", "40", "--elevation", "-1e-3"], "z_m"),
         (["--site", "-3", "-40"], "x_m"),
+        (["--site", "17", "-40", "--stop-height", "-1e-3"], "stop_height_m"),  # add_solver_options' own
+        (["--site", "17", "-40", "--max-touchdown-speed", "-inf"], "max_touchdown_speed_mps"),
     ],
 )
 def test_negative_numbers_are_values(capsys, argv, word):
@@ -231,3 +233,25 @@ def test_stroke_under_one_microstep_is_infeasible_exit_1(capsys, gravity, angle)
     rc, out = run_json(capsys, *argv)
     assert rc == 1 and not out["feasible"]
     assert "stepper resolution: stroke rounds to 0 microsteps" in out["reason"] and " um" in out["reason"]
+
+
+def test_negative_numbers_helper_is_public_behaviour_only():
+    """allow_negative_numbers no longer sets argparse's private _negative_number_matcher; a bare
+    parser given add_solver_options (what speer montecarlo builds) parses negative values too."""
+    import argparse
+
+    from speer_launcher.cli.solve import add_solver_options, allow_negative_numbers, protect_negative_numbers
+
+    parser = argparse.ArgumentParser()
+    matcher = parser._negative_number_matcher
+    add_solver_options(parser)
+    allow_negative_numbers(parser)  # idempotent
+    parser.add_argument("--pair", type=float, nargs=2)
+    args = parser.parse_args(["--stop-height", "-1e-3", "--pair", "-.5", "-INF"])
+    assert args.stop_height == -1e-3 and args.pair[0] == -0.5 and args.pair[1] == -math.inf
+    assert parser._negative_number_matcher is matcher
+    assert protect_negative_numbers(["-1e-3", "-e3", "-5x", "--", "-2"]) == [" -1e-3", "-e3", "-5x", "--", "-2"]
+    plain = argparse.ArgumentParser()  # why the helper exists: argparse alone takes -1e-3 for an option
+    plain.add_argument("--v", type=float)
+    with pytest.raises(SystemExit):
+        plain.parse_args(["--v", "-1e-3"])

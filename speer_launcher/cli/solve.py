@@ -1,7 +1,8 @@
 """`speer solve`: a launch plan for one site, as a table or JSON (SI units, angles in degrees).
 
 Negative numbers are values, not options, in every spelling a float takes: `--site 10 -1e-12`,
-`--site 10 -inf` (refused by the solver, naming z_m), `--elevation -1e-3`.
+`--site 10 -inf` (refused by the solver, naming z_m), `--elevation -1e-3`, `--stop-height -1e-3`
+(refused naming stop_height_m): allow_negative_numbers(parser), also applied by add_solver_options.
 Other commands that plan (montecarlo) share the solver options through add_solver_options() and
 solver_config_from_args().
 """
@@ -13,6 +14,7 @@ import json
 import math
 import re
 import sys
+from collections.abc import Sequence
 from typing import Any
 
 from speer_launcher.flight_dynamics.config_files import (
@@ -33,18 +35,49 @@ from speer_launcher.flight_dynamics.solver import (
 )
 
 DEFAULT_LIP_DISTANCE_M = 5.0  # the paper's d
-# What argparse treats as a negative number (a value) instead of an option: every float
-# spelling, where its own pattern only knows -1 and -1.5 (so -1e-12 and -inf were "options").
-NEGATIVE_NUMBER = re.compile(r"^-(?:\d|\.\d|inf(?:inity)?$|nan$)", re.IGNORECASE)
+# A whole token that is a negative float in any spelling float() takes: -1, -1.5, -.5, -1e-12,
+# -inf, -INFINITY, -nan. argparse's own test only knows -1 and -1.5, so -1e-12 and -inf were
+# taken for options ("expected one argument").
+NEGATIVE_NUMBER = re.compile(r"^-(?:(?:\d+\.?\d*|\.\d+)(?:e[+-]?\d+)?|inf(?:inity)?|nan)$", re.IGNORECASE)
+_NEGATIVE_NUMBERS_FLAG = "_speer_negative_numbers"
+
+
+def protect_negative_numbers(argv: Sequence[str]) -> list[str]:
+    """argv with every negative-number token before a `--` prefixed by a space (' -1e-12').
+
+    argparse only takes a token for an option when its first character is a prefix char, and
+    float() and int() ignore surrounding whitespace, so the token becomes a value with the same
+    number. Public behaviour only: no private argparse attribute is touched."""
+    out: list[str] = []
+    for i, tok in enumerate(argv):
+        if tok == "--":
+            return out + list(argv[i:])
+        out.append(f" {tok}" if NEGATIVE_NUMBER.match(tok) else tok)
+    return out
 
 
 def allow_negative_numbers(parser: argparse.ArgumentParser) -> None:
-    """Make `--site 10 -1e-12` parse. Call before adding arguments; none may look like a number."""
-    parser._negative_number_matcher = NEGATIVE_NUMBER  # argparse has no public hook for this
+    """Make `--site 10 -1e-12` and `--stop-height -1e-3` parse: negative numbers are values.
+
+    Wraps this parser's parse_known_args (which parse_args calls) to apply
+    protect_negative_numbers first. Idempotent; call any time before parsing. The parser must not
+    have options that look like negative numbers (`-1`). add_solver_options calls it, so every
+    planning command (speer solve, envelope, montecarlo) gets it."""
+    if getattr(parser, _NEGATIVE_NUMBERS_FLAG, False):
+        return
+    inner = parser.parse_known_args
+
+    def parse_known_args(args: Sequence[str] | None = None, namespace: Any = None) -> Any:
+        return inner(protect_negative_numbers(sys.argv[1:] if args is None else args), namespace)
+
+    parser.parse_known_args = parse_known_args  # type: ignore[method-assign,assignment]
+    setattr(parser, _NEGATIVE_NUMBERS_FLAG, True)
 
 
 def add_solver_options(parser: argparse.ArgumentParser) -> None:
-    """--stop-height and --max-touchdown-speed: SolverConfig knobs any planning command offers."""
+    """--stop-height and --max-touchdown-speed: SolverConfig knobs any planning command offers
+    (negative values reach SolverConfig's range check: allow_negative_numbers)."""
+    allow_negative_numbers(parser)
     parser.add_argument(
         "--stop-height",
         type=float,
