@@ -29,6 +29,10 @@ from speer_sim.truth import Truth
 FloatArray = NDArray[np.float64]
 
 
+# a wheel command above the servo's limit saturates up to this factor and is refused beyond it
+WHEEL_SATURATION_FACTOR = 2.0
+
+
 class ActuatorEventError(ValueError):
     """An actuator event the world refuses (non-finite or out-of-range value); nothing changes."""
 
@@ -55,6 +59,7 @@ class SimWorld:
         self.truth = truth if truth is not None else sc.truth
         self.lp = self.truth.launcher
         self.rng = np.random.default_rng(seed)
+        self.saturated_wheel_commands = 0
         self.reset()
 
     def reset(self) -> None:
@@ -73,7 +78,11 @@ class SimWorld:
     # Each raises ActuatorEventError (a ValueError) on a non-finite or impossible value and then
     # leaves the world unchanged.
     def set_elevation(self, rad: float) -> None:
+        """Elevation servo target; outside the launcher's angle range it is refused."""
         _finite("elevation", (rad,))
+        lo, hi = self.lp.min_launch_angle_rad, self.lp.max_launch_angle_rad
+        if not lo <= rad <= hi:
+            raise ActuatorEventError(f"elevation {rad} rad outside the launcher's range [{lo}, {hi}]")
         self.elevation_rad = float(rad)
 
     def set_preload(self, m: float) -> None:
@@ -82,9 +91,21 @@ class SimWorld:
             raise ActuatorEventError(f"preload {m} m outside [0, {self.lp.max_compression_m}]")
         self.compression_m = float(m)
 
-    def set_wheels(self, w0: float, w1: float) -> None:
+    def set_wheels(self, w0: float, w1: float) -> bool:
+        """Wheel servo speeds (rad/s). The servos saturate at the truth's wheel_max_speed_radps: a
+        command up to WHEEL_SATURATION_FACTOR times that is clipped to it (returns True, counted in
+        saturated_wheel_commands); beyond, it is nonsense, not a servo limit, and is refused."""
         _finite("wheels", (w0, w1))
-        self.wheels = (float(w0), float(w1))
+        w_max = self.lp.wheel_max_speed_radps
+        if max(abs(w0), abs(w1)) > WHEEL_SATURATION_FACTOR * w_max:
+            raise ActuatorEventError(
+                f"wheels ({w0}, {w1}) rad/s beyond {WHEEL_SATURATION_FACTOR:g} x the servo limit {w_max} rad/s"
+            )
+        clipped = (float(np.clip(w0, -w_max, w_max)), float(np.clip(w1, -w_max, w_max)))
+        saturated = clipped != (float(w0), float(w1))
+        self.saturated_wheel_commands += int(saturated)
+        self.wheels = clipped
+        return saturated
 
     def load_attitude(self, q_wxyz: FloatArray) -> None:
         q = np.asarray(q_wxyz, dtype=float)

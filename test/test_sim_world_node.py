@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import pytest
 
 
@@ -112,5 +113,38 @@ def test_sim_world_rejects_non_finite_events_and_counts_them(ros_context: Any) -
         assert node.world.wheels == (9.0, 3.0) and h.counters["events"] == 1
         status = node.diagnostics.status()
         assert ("count/rejected_events", "3") in [(kv.key, kv.value) for kv in status.values]
+    finally:
+        node.destroy_node()
+
+
+def test_sim_world_refuses_absurd_actuator_values_and_saturates_the_wheels(ros_context: Any) -> None:
+    """1e300 rad/s wheels or a 1e6 rad elevation used to be taken and the released bot's truth was
+    NaN; now they are refused, and a wheel command a little over the servo limit saturates."""
+    from speer_msgs.msg import ActuatorEvent
+
+    from speer_sim.nodes.sim_world_node import SimWorldNode
+
+    node = SimWorldNode(context=ros_context)
+    try:
+        e = ActuatorEvent
+        w_max = node.world.lp.wheel_max_speed_radps
+        node.on_event(e(event=e.EVENT_SET_WHEELS, value=[1e300, 1e300]))
+        node.on_event(e(event=e.EVENT_SET_ELEVATION, value=[1e6]))
+        node.on_event(e(event=e.EVENT_SET_ELEVATION, value=[math.radians(85.0)]))  # beyond the 80 deg servo
+        h = node.diagnostics.health
+        assert h.counters["rejected_events"] == 3 and h.errors["ActuatorEventError"] == 3
+        assert node.world.wheels == (0.0, 0.0) and node.world.elevation_rad == math.radians(45.0)
+        node.on_event(e(event=e.EVENT_SET_WHEELS, value=[1.5 * w_max, -3.0]))
+        assert node.world.wheels == (w_max, -3.0)
+        assert h.counters["saturated_wheel_commands"] == 1 and node.world.saturated_wheel_commands == 1
+        node.on_event(e(event=e.EVENT_SET_PRELOAD, value=[0.05]))
+        node.on_event(e(event=e.EVENT_RELEASE, value=[]))
+        b = node.world.bot(node.sim_time_s + 1.0)
+        assert b.phase == "flying"
+        f, w = node.world.imu(node.sim_time_s + 1.0)
+        assert np.all(np.isfinite(np.concatenate([b.p, b.v, b.q, f, w])))
+        assert float(np.linalg.norm(b.w_b)) == pytest.approx(
+            math.hypot(w_max, 3.0) * node.world.lp.wheel_radius_m / node.world.truth.bot.radius_m, rel=0.1
+        )
     finally:
         node.destroy_node()

@@ -10,8 +10,10 @@ terrain frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, 
 Frames: "terrain" is the scenario's frame (origin at the tube exit, z up; terrain, target and ray
 casts), the launch frame of the plan rotated by the launcher's azimuth about z. The loading attitude
 event is a launch-frame command, as the plan gives it (world.py, spin_transfer.py).
-Rejected actuator events (non-finite or impossible values, missing values) change nothing; they are
-logged (throttled) and counted by exception name on /diagnostics.
+Rejected actuator events (non-finite or impossible values, missing values, an elevation outside the
+launcher's range, wheel speeds beyond twice the servo limit) change nothing; they are logged
+(throttled) and counted by exception name on /diagnostics. Wheel speeds between the servo limit and
+twice it saturate at the limit (counted as saturated_wheel_commands, warning logged).
 """
 
 from __future__ import annotations
@@ -79,7 +81,12 @@ class SimWorldNode(Node):
             elif msg.event == e.EVENT_SET_PRELOAD:
                 self.world.set_preload(v[0])
             elif msg.event == e.EVENT_SET_WHEELS:
-                self.world.set_wheels(v[0], v[1])
+                if self.world.set_wheels(v[0], v[1]):
+                    self.diagnostics.health.count("saturated_wheel_commands")
+                    self.get_logger().warning(
+                        f"wheel command {v[:2]} rad/s saturated at the servo limit to {self.world.wheels}",
+                        throttle_duration_sec=5.0,
+                    )
             elif msg.event == e.EVENT_LOAD_ATTITUDE:
                 self.world.load_attitude(np.array([v[3], v[0], v[1], v[2]]))
             elif msg.event == e.EVENT_RELEASE:
