@@ -18,6 +18,7 @@ import yaml
 
 from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics import motor as _motor
+from speer_launcher.flight_dynamics.config_files import scenario_path
 from speer_launcher.flight_dynamics.motor import Motor
 from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
 from speer_sim.bot_timing import BotTimingError, BotTimingParams
@@ -27,7 +28,6 @@ from speer_sim.thrust import ThrustCurve, from_motor
 from speer_sim.truth import Truth, TruthError
 from speer_sim.truth import from_mapping as truth_from_mapping
 
-SCENARIO_DIR = config_dir() / "scenarios"
 MOTOR_DIR = config_dir() / "motors"
 GEOMETRY_FIELDS = ("lip_distance_m", "floor_depth_m", "far_wall_distance_m", "lip_height_m", "overhang_m")
 
@@ -133,15 +133,13 @@ def _check_keys(src: str, sec: dict[str, Any], prefix: str, allowed: set[str]) -
             )
 
 
-def resolve_path(name_or_path: str) -> Path:
-    p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") or p.exists():
-        return p
-    return SCENARIO_DIR / f"{name_or_path}.yaml"
-
-
 def load(name_or_path: str, motor_dir: Path = MOTOR_DIR) -> Scenario:
-    path = resolve_path(name_or_path)
+    """A scenario by name (`test_pit_40m` or `test_pit_40m.yaml` in config/scenarios) or path,
+    resolved by the solver's own rule (config_files.scenario_path) so both sides read one file."""
+    try:
+        path = scenario_path(name_or_path, config_dir())
+    except InputError as exc:
+        raise ScenarioError(str(name_or_path), "(file)", str(exc)) from exc
     src = str(path)
     try:
         text = path.read_text(encoding="utf-8")

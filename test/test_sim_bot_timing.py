@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from speer_launcher.flight_dynamics.config_files import scenario_path
 from speer_sim import montecarlo as mc
 from speer_sim import scenario
 from speer_sim.bot_timing import BotTimingParams, LaunchDetection, detect_launch, ignition_after_exit_s
@@ -107,7 +108,7 @@ def test_monte_carlo_reports_the_bot_clock() -> None:
     ],
 )
 def test_bad_bot_timing_is_named(tmp_path: Path, section: dict, field: str, reason: str) -> None:  # type: ignore[type-arg]
-    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data = yaml.safe_load(scenario_path("test_pit_40m").read_text())
     data["bot_timing"] = section
     p = tmp_path / "s.yaml"
     p.write_text(yaml.safe_dump(data))

@@ -13,6 +13,7 @@ import yaml
 
 from speer_launcher.cli import main
 from speer_launcher.flight_dynamics import spring
+from speer_launcher.flight_dynamics.config_files import scenario_path
 from speer_launcher.flight_dynamics.plan import BotParams, LauncherParams
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim import montecarlo as mc
@@ -237,7 +238,7 @@ def test_planner_and_world_fly_the_motor_the_scenario_resolved(tmp_path: Path) -
     text = (scenario.MOTOR_DIR / "Estes_D12.eng").read_text()
     lines = [ln.replace("D12 ", "D12LOCAL ", 1) if ln.startswith("D12 ") else ln for ln in text.splitlines()]
     (tmp_path / "local.eng").write_text("\n".join(lines) + "\n")
-    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data = yaml.safe_load(scenario_path("test_pit_40m").read_text())
     data["motor"] = "local.eng"
     path = tmp_path / "local_pit.yaml"
     path.write_text(yaml.safe_dump(data))
@@ -265,7 +266,7 @@ def test_a_solver_told_the_wrong_bot_mass_lands_hard(calibrated) -> None:  # typ
 def test_scenario_truth_overrides_the_hardware_the_world_flies(tmp_path: Path) -> None:
     """A scenario's truth: makes the bot heavier than config/bot.yaml says; the planner keeps the
     config's 1.0 kg, the world flies 1.08 kg and the same plan lands hard."""
-    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data = yaml.safe_load(scenario_path("test_pit_40m").read_text())
     data["truth"] = {"bot": {"mass_kg": 1.08}, "launcher": {"spring_efficiency": 0.9}}
     path = tmp_path / "heavy.yaml"
     path.write_text(yaml.safe_dump(data))
@@ -323,7 +324,7 @@ def test_line_of_sight_is_reported_and_can_be_required(capsys: pytest.CaptureFix
 def test_a_rangefinder_on_a_mast_sees_the_site(tmp_path: Path) -> None:
     """17.5 m above the tube exit the line to the site clears the lip: nothing is blocked and
     requiring line of sight changes nothing."""
-    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data = yaml.safe_load(scenario_path("test_pit_40m").read_text())
     data["launcher_pose"]["rangefinder_offset_m"] = [0.0, 0.0, 17.5]
     path = tmp_path / "mast.yaml"
     path.write_text(yaml.safe_dump(data))
@@ -438,3 +439,21 @@ def test_a_bot_missing_its_launch_coasts_unlit_and_fails(nominal, monkeypatch: p
     assert s["no_launch_detected"] == 1
     assert s["landed_fraction"] == 0.5
     assert s["landing_error_m"]["p50"] == pytest.approx(alone.landing_error_m[0])
+
+
+def test_montecarlo_and_solve_resolve_a_scenario_name_alike(capsys: pytest.CaptureFixture[str]) -> None:
+    """`test_pit_40m` and `test_pit_40m.yaml` name one file for `speer montecarlo` as for
+    `speer solve` (config_files.scenario_path is the only resolver)."""
+    assert scenario.load("test_pit_40m.yaml").source == scenario.load("test_pit_40m").source
+    assert Path(scenario.load("test_pit_40m").source) == scenario_path("test_pit_40m")
+    outs = []
+    for name in ("test_pit_40m", "test_pit_40m.yaml"):
+        argv = ["montecarlo", "--scenario", name, "--runs", "2", "--seed", "4", "--workers", "1", "--json"]
+        assert main([*argv, "--no-baseline"]) == 0, capsys.readouterr().err
+        out = json.loads(capsys.readouterr().out)
+        outs.append((out["scenario"], out["touchdown_speed_mps"], out["landing_error_m"]))
+    assert outs[0] == outs[1] and outs[0][0] == "test_pit_40m"
+    assert main(["montecarlo", "--scenario", "no_such_pit.yaml", "--runs", "2"]) == 2
+    assert "no_such_pit.yaml" in capsys.readouterr().err
+    with pytest.raises(scenario.ScenarioError, match="empty"):
+        scenario.load(" ")

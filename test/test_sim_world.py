@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from speer_launcher.flight_dynamics.config_files import scenario_path
 from speer_sim import scenario
 from speer_sim.actuators import Stepper, WheelServo
 from speer_sim.camera_render import CameraIntrinsics, render
@@ -36,7 +37,7 @@ def test_shipped_scenarios_load(name: str) -> None:
 
 
 def _write(tmp_path: Path, mutate) -> Path:  # type: ignore[no-untyped-def]
-    data = yaml.safe_load(scenario.resolve_path("test_pit_40m").read_text())
+    data = yaml.safe_load(scenario_path("test_pit_40m").read_text())
     mutate(data)
     p = tmp_path / "s.yaml"
     p.write_text(yaml.safe_dump(data))
