@@ -73,3 +73,31 @@ def test_rejects_malformed_with_line_and_reason(text, where, why):
 def test_missing_file_is_input_error(tmp_path):
     with pytest.raises(InputError, match="not found"):
         load_motor(str(tmp_path / "none.eng"))
+
+
+def test_config_dir_is_looked_up_when_used_not_at_import(tmp_path, monkeypatch):
+    """MOTOR_DIR, CONFIG_DIR and SolverConfig.motor_dir were fixed at import: a SPEER_CONFIG_DIR
+    set afterwards (or an installed-share lookup) did not apply."""
+    import shutil
+    from pathlib import Path
+
+    from speer_launcher.flight_dynamics import config_files, motor
+    from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher, scenario_path
+    from speer_launcher.flight_dynamics.solver import SolverConfig
+
+    repo = Path(__file__).resolve().parent.parent
+    cfg = tmp_path / "config"
+    shutil.copytree(repo / "config", cfg)
+    d12 = (cfg / "motors" / "Estes_D12.eng").read_text()
+    (cfg / "motors" / "Bench_C99.eng").write_text(d12.replace("D12 24 70", "C99 24 70", 1))
+    (cfg / "bot.yaml").write_text((cfg / "bot.yaml").read_text().replace("mass_kg: 1.0", "mass_kg: 1.1"))
+    with pytest.raises(InputError, match="C99"):
+        load_motor("C99")
+    assert load_bot().mass_kg == 1.0
+    monkeypatch.setenv("SPEER_CONFIG_DIR", str(cfg))
+    assert load_motor("C99").name == "C99"
+    assert "C99" in [m.name for m in motor.available_motors()]
+    assert (cfg / "motors", cfg) == (motor.MOTOR_DIR, config_files.CONFIG_DIR)
+    assert load_bot().mass_kg == 1.1 and load_launcher().spring_efficiency > 0.0
+    assert scenario_path("test_pit_40m") == cfg / "scenarios" / "test_pit_40m.yaml"
+    assert SolverConfig().motor_dir is None  # resolved when the recommendation needs the library

@@ -18,7 +18,6 @@ from collections.abc import Sequence
 from typing import Any
 
 from speer_launcher.flight_dynamics.config_files import (
-    CONFIG_DIR,
     load_bot,
     load_launcher,
     load_scenario_geometry,
@@ -105,8 +104,8 @@ def add_common(parser: argparse.ArgumentParser, angle_default: str = "auto; 45 w
     parser.add_argument("--motor", default="D12", help="motor name in config/motors or a .eng path")
     parser.add_argument("--model", choices=MODELS, default="finite")
     parser.add_argument("--angle", default=None, help=f"launch angle in degrees, or auto (default: {angle_default})")
-    parser.add_argument("--launcher-config", default=str(CONFIG_DIR / "launcher.yaml"))
-    parser.add_argument("--bot-config", default=str(CONFIG_DIR / "bot.yaml"))
+    parser.add_argument("--launcher-config", help="launcher YAML (default: <config dir>/launcher.yaml)")
+    parser.add_argument("--bot-config", help="bot YAML (default: <config dir>/bot.yaml)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
 
 
@@ -274,7 +273,7 @@ def _solve(args: argparse.Namespace) -> LaunchSolution:
     else:
         site = LaunchSite(args.site[0], args.site[1])
     if args.scenario:
-        geometry, _data = load_scenario_geometry(scenario_path(args.scenario, CONFIG_DIR))
+        geometry, _data = load_scenario_geometry(scenario_path(args.scenario))
     else:
         geometry = PitGeometry(
             lip_distance_m=lip,

@@ -12,8 +12,15 @@ import yaml
 from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, PitGeometry
 
-CONFIG_DIR = config_dir()
 T = TypeVar("T")
+_config_dir = config_dir  # scenario_path's parameter shadows the name
+
+
+def __getattr__(name: str) -> Path:
+    """CONFIG_DIR, for old callers: config_dir() when read, not at import."""
+    if name == "CONFIG_DIR":
+        return config_dir()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -53,23 +60,29 @@ def _build(cls: type[T], data: Any, where: str) -> T:
         raise InputError(f"{where}: {exc}") from None
 
 
-def load_launcher(path: str | Path = CONFIG_DIR / "launcher.yaml") -> LauncherParams:
+def load_launcher(path: str | Path | None = None) -> LauncherParams:
+    """A launcher YAML; None: <config dir>/launcher.yaml, looked up now."""
+    path = config_dir() / "launcher.yaml" if path is None else path
     return _build(LauncherParams, read_yaml(path), str(path))
 
 
-def load_bot(path: str | Path = CONFIG_DIR / "bot.yaml") -> BotParams:
+def load_bot(path: str | Path | None = None) -> BotParams:
+    """A bot YAML; None: <config dir>/bot.yaml, looked up now."""
+    path = config_dir() / "bot.yaml" if path is None else path
     return _build(BotParams, read_yaml(path), str(path))
 
 
-def scenario_path(name_or_path: str | Path, config_dir: str | Path = CONFIG_DIR) -> Path:
-    """A scenario YAML: an existing path, else `<config_dir>/scenarios/<name>.yaml`."""
+def scenario_path(name_or_path: str | Path, config_dir: str | Path | None = None) -> Path:
+    """A scenario YAML: an existing path, else `<config_dir>/scenarios/<name>.yaml` (config_dir
+    None: the config dir, looked up now)."""
     spec = str(name_or_path).strip()
     if not spec:
         raise InputError("scenario: empty name")
     p = Path(spec)
     if p.is_file() or "/" in spec:
         return p
-    return Path(config_dir) / "scenarios" / (spec if p.suffix in (".yaml", ".yml") else f"{spec}.yaml")
+    base = _config_dir() if config_dir is None else Path(config_dir)
+    return base / "scenarios" / (spec if p.suffix in (".yaml", ".yml") else f"{spec}.yaml")
 
 
 def load_scenario_geometry(path: str | Path) -> tuple[PitGeometry, dict[str, Any]]:

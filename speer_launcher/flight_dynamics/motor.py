@@ -19,7 +19,18 @@ import numpy as np
 from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics.plan import InputError
 
-MOTOR_DIR = config_dir() / "motors"
+
+def default_motor_dir() -> Path:
+    """<config dir>/motors, looked up now (so a later SPEER_CONFIG_DIR applies)."""
+    return config_dir() / "motors"
+
+
+def __getattr__(name: str) -> Path:
+    """MOTOR_DIR, for old callers: resolved when read, not at import (a failed installed-share
+    lookup must not be an import-time traceback). New code calls default_motor_dir()."""
+    if name == "MOTOR_DIR":
+        return default_motor_dir()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class MotorFileError(InputError):
@@ -200,21 +211,23 @@ def read_eng(path: str | Path) -> Motor:
     return parse_eng(text, str(p))
 
 
-def available_motors(motor_dir: str | Path = MOTOR_DIR) -> list[Motor]:
-    """Every motor in motor_dir, smallest total impulse first."""
-    motors = [read_eng(p) for p in sorted(Path(motor_dir).glob("*.eng"))]
+def available_motors(motor_dir: str | Path | None = None) -> list[Motor]:
+    """Every motor in motor_dir (None: <config dir>/motors), smallest total impulse first."""
+    d = default_motor_dir() if motor_dir is None else Path(motor_dir)
+    motors = [read_eng(p) for p in sorted(d.glob("*.eng"))]
     return sorted(motors, key=lambda m: m.total_impulse_ns)
 
 
-def load_motor(name_or_path: str, motor_dir: str | Path = MOTOR_DIR) -> Motor:
-    """`D12` (header name or file stem, case-insensitive) in motor_dir, or a path to a .eng file."""
+def load_motor(name_or_path: str, motor_dir: str | Path | None = None) -> Motor:
+    """`D12` (header name or file stem, case-insensitive) in motor_dir (None: <config dir>/motors),
+    or a path to a .eng file."""
     spec = str(name_or_path).strip()
     if not spec:
         raise InputError("motor: empty name")
     p = Path(spec)
     if p.suffix.lower() == ".eng" or p.is_file() or "/" in spec:
         return read_eng(p)
-    d = Path(motor_dir)
+    d = default_motor_dir() if motor_dir is None else Path(motor_dir)
     for candidate in sorted(d.glob("*.eng")):
         stem = candidate.stem.lower()
         if stem == spec.lower() or stem.split("_", 1)[-1] == spec.lower():

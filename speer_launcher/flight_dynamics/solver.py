@@ -42,7 +42,7 @@ import numpy as np
 
 from speer_launcher.flight_dynamics import ballistics, coning, spring
 from speer_launcher.flight_dynamics.burn import BurnTables, burn_tables
-from speer_launcher.flight_dynamics.motor import MOTOR_DIR, Motor, available_motors
+from speer_launcher.flight_dynamics.motor import Motor, available_motors, default_motor_dir
 from speer_launcher.flight_dynamics.plan import (
     BotParams,
     InputError,
@@ -77,7 +77,7 @@ class SolverConfig:
     paper_propellant_kg: float = 0.02493  # paper Fig. "fuel": 24.93 g at Isp 81.78 s
     tolerance_m: float = 1e-7
     max_iterations: int = 50
-    motor_dir: str = str(MOTOR_DIR)
+    motor_dir: str | None = None  # the recommendation's motor library; None: <config dir>/motors when used
     recommend_motor: bool = True
     stop_height_m: float = 0.0  # finite: rest at burn end this high above floor contact, then free fall
     burn_floor_clearance_m: float = 1.0e-4  # finite: the burn's lowest point stays this far above the floor
@@ -622,7 +622,7 @@ def _recommend(ctx: _Context, th: float, need: float) -> str | None:
     cfg = replace(
         ctx.config, recommend_motor=False, model="impulsive" if ctx.config.model == "paper" else ctx.config.model
     )
-    for m in _motor_library(ctx.config.motor_dir):
+    for m in _motor_library(ctx.config.motor_dir or str(default_motor_dir())):
         if m.total_impulse_ns < need or m.propellant_mass_kg >= ctx.bot.mass_kg:
             continue
         try:
