@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
@@ -111,13 +112,14 @@ class MonteCarloResult:
 
 
 def launcher_params() -> LauncherParams:
-    """The planner's launcher: config/launcher.yaml (strict: unknown keys are refused)."""
-    return load_launcher()
+    """The planner's launcher: config/launcher.yaml (strict: unknown keys are refused; the config
+    tree is looked up at this call)."""
+    return load_launcher(config_dir() / "launcher.yaml")
 
 
 def bot_params() -> BotParams:
     """The planner's bot: config/bot.yaml."""
-    return load_bot()
+    return load_bot(config_dir() / "bot.yaml")
 
 
 def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:

@@ -28,7 +28,6 @@ from speer_sim.thrust import ThrustCurve, from_motor
 from speer_sim.truth import Truth, TruthError
 from speer_sim.truth import from_mapping as truth_from_mapping
 
-MOTOR_DIR = config_dir() / "motors"
 GEOMETRY_FIELDS = ("lip_distance_m", "floor_depth_m", "far_wall_distance_m", "lip_height_m", "overhang_m")
 
 
@@ -133,7 +132,12 @@ def _check_keys(src: str, sec: dict[str, Any], prefix: str, allowed: set[str]) -
             )
 
 
-def load(name_or_path: str, motor_dir: Path = MOTOR_DIR) -> Scenario:
+def motor_dir() -> Path:
+    """config/motors of the config tree in force now (SPEER_CONFIG_DIR is read at each call)."""
+    return config_dir() / "motors"
+
+
+def load(name_or_path: str, motors: Path | None = None) -> Scenario:
     """A scenario by name (`test_pit_40m` or `test_pit_40m.yaml` in config/scenarios) or path,
     resolved by the solver's own rule (config_files.scenario_path) so both sides read one file."""
     try:
@@ -149,10 +153,11 @@ def load(name_or_path: str, motor_dir: Path = MOTOR_DIR) -> Scenario:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ScenarioError(src, "(file)", f"not valid YAML: {exc}") from exc
-    return from_mapping(data, src, motor_dir)
+    return from_mapping(data, src, motors)
 
 
-def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR) -> Scenario:
+def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None) -> Scenario:
+    """motors: where motor names are looked up (default: motor_dir() at this call)."""
     if not isinstance(data, dict):
         raise ScenarioError(src, "(file)", "top level must be a mapping")
     _check_keys(
@@ -188,7 +193,7 @@ def from_mapping(data: Any, src: str = "<scenario>", motor_dir: Path = MOTOR_DIR
         p = Path(motor_name)
         if p.suffix == ".eng" and not p.is_absolute():  # relative to the scenario's folder
             motor_name = str(Path(src).parent / p)
-        motor_file = _motor.load_motor(motor_name, motor_dir)
+        motor_file = _motor.load_motor(motor_name, motors if motors is not None else motor_dir())
         curve = from_motor(motor_file)
     except InputError as exc:  # a malformed or missing motor file (MotorFileError is one)
         raise ScenarioError(src, "motor", str(exc)) from exc

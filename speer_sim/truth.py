@@ -22,6 +22,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams
 from speer_sim.spring_launch import SpringParams
@@ -57,7 +58,8 @@ class Truth:
 
 def nominal() -> Truth:
     """The hardware as config/bot.yaml and config/launcher.yaml describe it."""
-    return Truth(load_bot(), load_launcher())
+    cfg = config_dir()  # at this call, so SPEER_CONFIG_DIR set after import still counts
+    return Truth(load_bot(cfg / "bot.yaml"), load_launcher(cfg / "launcher.yaml"))
 
 
 def from_mapping(data: Mapping[str, Any] | None, base: Truth | None = None) -> Truth:

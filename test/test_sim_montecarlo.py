@@ -235,7 +235,7 @@ def test_cli_rejects_impossible_launcher_overrides_up_front(
 def test_planner_and_world_fly_the_motor_the_scenario_resolved(tmp_path: Path) -> None:
     """A relative .eng is resolved against the scenario's folder once; the planner gets that very
     file, not whatever `load_motor` would find under the same name in config/motors."""
-    text = (scenario.MOTOR_DIR / "Estes_D12.eng").read_text()
+    text = (scenario.motor_dir() / "Estes_D12.eng").read_text()
     lines = [ln.replace("D12 ", "D12LOCAL ", 1) if ln.startswith("D12 ") else ln for ln in text.splitlines()]
     (tmp_path / "local.eng").write_text("\n".join(lines) + "\n")
     data = yaml.safe_load(scenario_path("test_pit_40m").read_text())

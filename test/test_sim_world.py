@@ -229,3 +229,28 @@ def test_sim_world_launches_along_the_launcher_azimuth_and_caches_its_flight() -
     assert w._imu is not None
     f_in = quat_rotate(w._imu.attitude(np.array([-0.5 * w.stroke_s]))[0][None, :], f[None, :])[0]
     assert math.atan2(f_in[1], f_in[0]) == pytest.approx(az, abs=1e-6)
+
+
+def test_the_sim_reads_the_config_tree_in_force_at_each_call(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """SPEER_CONFIG_DIR set after import still reaches scenarios, motors and the truth's hardware."""
+    import shutil
+
+    from speer_launcher.common.paths import config_dir
+
+    cfg = tmp_path / "config"
+    shutil.copytree(config_dir(), cfg)
+    d12 = (cfg / "motors" / "Estes_D12.eng").read_text()
+    (cfg / "motors" / "Bench_C99.eng").write_text(d12.replace("D12 24 70", "C99 24 70", 1))
+    data = yaml.safe_load((cfg / "scenarios" / "test_pit_40m.yaml").read_text())
+    data.update(name="bench_pit", motor="C99")
+    (cfg / "scenarios" / "bench_pit.yaml").write_text(yaml.safe_dump(data))
+    bot = yaml.safe_load((cfg / "bot.yaml").read_text())
+    bot["mass_kg"] = 1.1
+    (cfg / "bot.yaml").write_text(yaml.safe_dump(bot))
+    with pytest.raises(scenario.ScenarioError):
+        scenario.load("bench_pit")
+    monkeypatch.setenv("SPEER_CONFIG_DIR", str(cfg))
+    sc = scenario.load("bench_pit")
+    assert sc.name == "bench_pit" and sc.motor_file.name == "C99"
+    assert sc.source == str(cfg / "scenarios" / "bench_pit.yaml")
+    assert sc.truth.bot.mass_kg == 1.1
