@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.imu_model import G0, ImuModel, ImuSpec
+from speer_sim.imu_model import G0, ImuModel, ImuSpec, in_tube_specific_force
 from speer_sim.noise import NoiseModel
 from speer_sim.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
 from speer_sim.spring_launch import LaunchResult
@@ -115,13 +115,10 @@ def detect_launch(
     pa = stroke.pulse_accel_mps2
     push = (1.0 - u) * np.take_along_axis(pa, j, axis=1) + u * np.take_along_axis(pa, j + 1, axis=1)
     th = np.asarray(launch_angle_rad, dtype=float)
-    tube = np.stack(
-        [np.cos(th) * math.cos(azimuth_rad), np.cos(th) * math.sin(azimuth_rad), np.sin(th)], axis=-1
-    )  # (N, 3)
     up = np.array([0.0, 0.0, gravity_mps2])
-    support = up[None, :] - (gravity_mps2 * np.sin(th))[:, None] * tube  # the tube's reaction across it
     in_tube = (tau >= 0.0) & (tau < t_sep[:, None])
-    f_in = np.where(in_tube[..., None], push[..., None] * tube[:, None, :] + support[:, None, :], 0.0)
+    f_tube = in_tube_specific_force(push, th[:, None], azimuth_rad, gravity_mps2)  # (N, S, 3)
+    f_in = np.where(in_tube[..., None], f_tube, 0.0)
     f_in = np.where((tau < 0.0)[..., None], up, f_in)
     q = quat_mul(q_exit[:, None, :], quat_exp(w_b[:, None, :] * (tau - t_sep[:, None])[..., None]))
     f_b = quat_rotate(quat_conj(q), f_in)

@@ -32,6 +32,26 @@ class ImuSpec:
     gyro_lsb_mdps: float = 70.0
 
 
+def tube_axis(launch_angle_rad: FloatArray | float, azimuth_rad: float) -> FloatArray:
+    """Unit vector(s) (..., 3) along the launcher tube, terrain frame."""
+    th = np.asarray(launch_angle_rad, dtype=float)
+    return np.stack([np.cos(th) * math.cos(azimuth_rad), np.cos(th) * math.sin(azimuth_rad), np.sin(th)], axis=-1)
+
+
+def in_tube_specific_force(
+    push_mps2: FloatArray, launch_angle_rad: FloatArray | float, azimuth_rad: float, gravity_mps2: float
+) -> FloatArray:
+    """Specific force (..., 3), terrain frame, on the bot in the tube during the stroke: push_mps2
+    (...) is the spring's acceleration of the bot along the tube without gravity (the stroke's
+    pulse_accel_mps2); the bot accelerates push - g sin(theta) along the tube and the tube holds it
+    across, so the specific force (acceleration - gravity) is (push - g sin(theta)) tube + g up.
+    launch_angle_rad broadcasts against push_mps2."""
+    push = np.asarray(push_mps2, dtype=float)
+    th = np.broadcast_to(np.asarray(launch_angle_rad, dtype=float), push.shape)
+    along = push - gravity_mps2 * np.sin(th)
+    return along[..., None] * tube_axis(th, azimuth_rad) + np.array([0.0, 0.0, gravity_mps2])
+
+
 @dataclass
 class ImuTruth:
     """Everything needed to evaluate the bot's true IMU signals at any time (t = 0 at separation)."""
@@ -59,15 +79,10 @@ class ImuTruth:
         q = self.attitude(np.minimum(t, self.touchdown_s))
         up = np.array([0.0, 0.0, self.gravity_mps2])
         f_in = np.broadcast_to(up, (t.size, 3)).copy()  # at rest: reaction to gravity
-        ce = math.cos(self.launch_angle_rad)
-        tube = np.array(
-            [ce * math.cos(self.azimuth_rad), ce * math.sin(self.azimuth_rad), math.sin(self.launch_angle_rad)]
-        )
         in_stroke = (t >= -self.stroke_time_s) & (t < 0.0)
         if in_stroke.any():
             a = np.interp(t[in_stroke] + self.stroke_time_s, self.pulse_t_s, self.pulse_accel_mps2, right=0.0)
-            # specific force = acceleration - gravity; along the tube the bot accelerates a - g sin(theta)
-            f_in[in_stroke] = (a - self.gravity_mps2 * math.sin(self.launch_angle_rad))[:, None] * tube + up
+            f_in[in_stroke] = in_tube_specific_force(a, self.launch_angle_rad, self.azimuth_rad, self.gravity_mps2)
         flying = (t >= 0.0) & (t < self.touchdown_s)
         f_in[flying] = 0.0
         f_b = quat_rotate(quat_conj(q), f_in)

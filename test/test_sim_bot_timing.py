@@ -115,3 +115,34 @@ def test_bad_bot_timing_is_named(tmp_path: Path, section: dict, field: str, reas
     with pytest.raises(scenario.ScenarioError) as info:
         scenario.load(str(p))
     assert info.value.field == field and reason in info.value.reason
+
+
+def test_the_bot_clock_and_the_world_imu_see_one_in_tube_specific_force() -> None:
+    """One model of the stroke's specific force (imu_model.in_tube_specific_force) for both: along
+    the tube the accelerometer reads exactly the spring's push, across it the tube's support of
+    gravity; the world's IMU truth mid-stroke is that force in body axes."""
+    from speer_sim.imu_model import ImuTruth, in_tube_specific_force, tube_axis
+    from speer_sim.rigid_body import quat_rotate
+
+    g, az = 1.62, math.radians(30.0)
+    push = np.array([[200.0, 100.0], [50.0, 0.0]])
+    th = np.array([THETA, math.radians(20.0)])
+    f = in_tube_specific_force(push, th[:, None], az, g)
+    tube = tube_axis(th, az)[:, None, :]
+    np.testing.assert_allclose(np.sum(f * tube, axis=-1), push, atol=1e-12)
+    across = f - np.sum(f * tube, axis=-1)[..., None] * tube
+    up = np.array([0.0, 0.0, g])
+    np.testing.assert_allclose(across, np.broadcast_to(up - np.sum(up * tube, axis=-1)[..., None] * tube, f.shape))
+    sc = scenario.load("test_pit_40m")
+    tr = sc.truth
+    st = launch(tr.spring(), np.array([0.058]), np.array([0.92]), THETA, tr.bot.mass_kg, g, record_pulse=True)
+    t_sep = float(st.stroke_time_s[0])
+    q0 = np.array([math.cos(0.4), 0.0, math.sin(0.4), 0.0])
+    imu = ImuTruth(
+        q0, np.zeros(3), THETA, st.pulse_t_s, st.pulse_accel_mps2[0], t_sep, None, 0.0, 1.0, 9.0, g, np.zeros(3), az
+    )
+    t_mid = 0.5 * t_sep
+    f_b, _w = imu.sample(np.array([t_mid - t_sep]))
+    a_mid = np.interp(t_mid, st.pulse_t_s, st.pulse_accel_mps2[0])
+    expect = in_tube_specific_force(np.array([a_mid]), THETA, az, g)
+    np.testing.assert_allclose(quat_rotate(q0[None, :], f_b), expect, atol=1e-9)
