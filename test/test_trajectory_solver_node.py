@@ -223,3 +223,50 @@ def test_sites_in_another_frame_are_refused_and_plans_are_stamped_launcher(
     spin_until(lambda: len(got) >= 1, what="latched solution")
     assert all(m.header.frame_id == "launcher" for m in got)
     assert node.solves == 2 and node.input_errors == 1
+
+
+def test_files_are_parsed_when_set_not_per_solve(ros_context, executor, tmp_path, monkeypatch):
+    """plan() used to reparse the motor, bot, launcher and scenario files on every solve."""
+    from rclpy.parameter import Parameter
+
+    from speer_launcher.nodes import trajectory_solver_node as tsn
+
+    text = (REPO / "config" / "launcher.yaml").read_text(encoding="utf-8")
+    path = tmp_path / "launcher.yaml"
+    path.write_text(text.replace("spring_efficiency: 0.92 ", "spring_efficiency: 0.80 "), encoding="utf-8")
+    reads = {"motor": 0, "launcher": 0}
+
+    def counted(kind, loader):
+        def load(value):
+            reads[kind] += 1
+            return loader(value)
+
+        return load
+
+    monkeypatch.setattr(tsn, "motor_for", counted("motor", tsn.motor_for))
+    monkeypatch.setattr(tsn, "launcher_for", counted("launcher", tsn.launcher_for))
+    node = add_node(
+        executor,
+        tsn.TrajectorySolverNode(
+            context=ros_context, parameter_overrides=[Parameter("launcher_config", value=str(path))]
+        ),
+    )
+    assert reads == {"motor": 1, "launcher": 1}
+    a = node.plan(_site(17.0, -40.0), math.radians(45.0))
+    path.write_text(text, encoding="utf-8")  # back to 0.92: not seen until the parameter is set again
+    b = node.plan(_site(17.0, -40.0), math.radians(45.0))
+    assert b.spring_compression_m == a.spring_compression_m and reads == {"motor": 1, "launcher": 1}
+    assert node.set_parameters([Parameter("launcher_config", value=str(path))])[0].successful
+    c = node.plan(_site(17.0, -40.0), math.radians(45.0))
+    assert c.spring_compression_m / a.spring_compression_m == pytest.approx(math.sqrt(0.80 / 0.92), rel=0.01)
+    assert reads == {"motor": 1, "launcher": 2}  # only the file the set named
+    assert node.set_parameters([Parameter("stop_height_m", value=0.1)])[0].successful
+    node.plan(_site(17.0, -40.0), math.radians(45.0))
+    assert reads == {"motor": 1, "launcher": 2}
+    # a set refused by another check does not adopt what this one parsed
+    res = node.set_parameters_atomically([Parameter("motor", value="SPEER_E30"), Parameter("spin_direction", value=0)])
+    assert not res.successful and node.params["motor"] == "D12"
+    assert node.plan(_site(17.0, -40.0), math.radians(45.0)).motor == "D12"
+    assert node.set_parameters([Parameter("motor", value="SPEER_E30")])[0].successful
+    assert node.plan(_site(17.0, -40.0), math.radians(45.0)).motor == "SPEER_E30"
+

@@ -12,9 +12,10 @@ other frame is refused as an input error naming it, and solutions are always sta
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any, NamedTuple
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from speer_msgs.msg import LandingSite
@@ -57,24 +58,49 @@ def bot_for(path: str) -> BotParams:
     return load_bot(path or config_dir() / "bot.yaml")
 
 
-def _loads(what: str, loader: Callable[[str], object], *, allow_empty: bool = False) -> Callable[[Any], str | None]:
-    """A ParamSpec check: None if loader(value) works, else the reason, naming the parameter."""
+class Loaded(NamedTuple):
+    """The files and pit the current parameters name, parsed once (when they are set)."""
 
-    def check(value: Any) -> str | None:
-        if allow_empty and value == "":
-            return None
+    motor: Motor
+    launcher: LauncherParams
+    bot: BotParams
+    geometry: PitGeometry
+
+
+FILE_PARAMS = ("motor", "launcher_config", "bot_config", "scenario")
+LOADED_PARAMS = (*FILE_PARAMS, "lip_distance_m", "floor_depth_m", "far_wall_distance_m")
+
+
+def load_all(values: Mapping[str, Any], current: Loaded | None = None, changed: Iterable[str] = ()) -> Loaded:
+    """Parse what `values` names, reusing `current` for the parameters not in `changed`.
+    InputError names the parameter."""
+    changed = set(changed) if current is not None else set(LOADED_PARAMS)
+
+    def load(name: str, loader: Callable[[str], Any], old: Any) -> Any:
+        if name not in changed:
+            return old
         try:
-            loader(str(value))
+            return loader(str(values[name]))
         except InputError as exc:
-            return f"{what}={value!r}: {exc}"
-        return None
+            raise InputError(f"{name}={values[name]!r}: {exc}") from None
 
-    return check
+    motor = load("motor", motor_for, current and current.motor)
+    launcher = load("launcher_config", launcher_for, current and current.launcher)
+    bot = load("bot_config", bot_for, current and current.bot)
+    if values["scenario"]:  # the scenario's geometry: is the pit (lip/floor/far-wall parameters unused)
+        geometry = load("scenario", geometry_for, current and current.geometry)
+    else:
+        geometry = PitGeometry(
+            lip_distance_m=float(values["lip_distance_m"]),
+            floor_depth_m=float(values["floor_depth_m"]),
+            far_wall_distance_m=float(values["far_wall_distance_m"]),
+        )
+    return Loaded(motor, launcher, bot, geometry)
 
 
 SPECS = (
     ParamSpec("model", "finite", "solver model", choices=MODELS),
-    ParamSpec("motor", "D12", "motor name in config/motors or a .eng path", check=_loads("motor", motor_for)),
+    ParamSpec("motor", "D12", "motor name in config/motors or a .eng path"),
     ParamSpec("gravity_mps2", 1.62, "gravity magnitude, m/s^2", min_value=0.01, max_value=30.0),
     ParamSpec("auto_angle", True, "true: the solver picks the launch angle; false: launch_angle_rad"),
     ParamSpec(
@@ -88,17 +114,13 @@ SPECS = (
         "scenario",
         "",
         "scenario YAML (path or name in config/scenarios); its geometry: is the pit",
-        check=_loads("scenario", geometry_for, allow_empty=True),
     ),
     ParamSpec(
         "launcher_config",
         "",
         "launcher YAML (LauncherParams); empty = <config dir>/launcher.yaml",
-        check=_loads("launcher_config", launcher_for),
     ),
-    ParamSpec(
-        "bot_config", "", "bot YAML (BotParams); empty = <config dir>/bot.yaml", check=_loads("bot_config", bot_for)
-    ),
+    ParamSpec("bot_config", "", "bot YAML (BotParams); empty = <config dir>/bot.yaml"),
     ParamSpec("lip_distance_m", 5.0, "near lip distance, m (no scenario)", min_value=0.1, max_value=500.0),
     ParamSpec("floor_depth_m", 40.0, "floor depth, m (no scenario)", min_value=0.1, max_value=2000.0),
     ParamSpec("far_wall_distance_m", 70.0, "far wall distance, m (no scenario)", min_value=0.2, max_value=2000.0),
@@ -192,10 +214,13 @@ class TrajectorySolverNode(Node):
         self.refusals = 0
         self.input_errors = 0
         self.latest: LaunchSolution | None = None
-        try:  # the checks above validated each file; the lip/floor/far-wall set must agree too
-            self.geometry()
+        try:  # parse the files once; a bad one stops the node
+            self.loaded = load_all(self.params)
         except InputError as exc:
             raise StartupError(str(exc)) from None
+        self._staged: tuple[dict[str, Any], Loaded] | None = None
+        self.add_on_set_parameters_callback(self._check_set)
+        self.add_post_set_parameters_callback(self._adopt_set)
         latched = QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE
         )
@@ -204,14 +229,27 @@ class TrajectorySolverNode(Node):
         self.sub = self.create_subscription(LandingSite, "landing_site", self.on_landing_site, 10)
 
     def geometry(self) -> PitGeometry:
-        name = str(self.params["scenario"])
-        if name:
-            return geometry_for(name)
-        return PitGeometry(
-            lip_distance_m=float(self.params["lip_distance_m"]),
-            floor_depth_m=float(self.params["floor_depth_m"]),
-            far_wall_distance_m=float(self.params["far_wall_distance_m"]),
-        )
+        return self.loaded.geometry
+
+    def _check_set(self, params: list[Any]) -> SetParametersResult:
+        """Parse the files a set names (only those); the result is adopted by _adopt_set once
+        every check has accepted the set."""
+        self._staged = None
+        changed = [p.name for p in params if p.name in LOADED_PARAMS]
+        if not changed:
+            return SetParametersResult(successful=True)
+        values = {**self.params, **{p.name: p.value for p in params}}
+        try:
+            loaded = load_all(values, self.loaded, changed)
+        except InputError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._staged = ({k: values[k] for k in LOADED_PARAMS}, loaded)
+        return SetParametersResult(successful=True)
+
+    def _adopt_set(self, _params: list[Any]) -> None:
+        staged, self._staged = self._staged, None
+        if staged is not None and all(self.params[k] == v for k, v in staged[0].items()):
+            self.loaded = staged[1]
 
     def plan(self, site: LandingSite, angle_rad: float = math.nan, model: str = "") -> LaunchSolution:
         """Solve one site with the current parameters; InputError on bad input."""
@@ -229,14 +267,15 @@ class TrajectorySolverNode(Node):
         )
         if math.isnan(angle_rad):  # the request leaves the angle to the parameters
             angle_rad = math.nan if p["auto_angle"] else float(p["launch_angle_rad"])
+        loaded = self.loaded  # parsed when the parameters were set, not per solve
         return solve(
             site_from_msg(site),
-            self.geometry(),
-            motor_for(str(p["motor"])),
+            loaded.geometry,
+            loaded.motor,
             gravity_mps2=float(p["gravity_mps2"]),
             angle_rad=None if math.isnan(angle_rad) else angle_rad,
-            bot=bot_for(str(p["bot_config"])),
-            launcher=launcher_for(str(p["launcher_config"])),
+            bot=loaded.bot,
+            launcher=loaded.launcher,
             config=config,
         )
 
