@@ -326,7 +326,7 @@ def fly_plans(
     # commands, limited by the real actuators (cable travel, servo speed)
     theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]
     steps = np.array([float(p.stepper_target_microsteps) for p in ps])
-    compression = np.minimum(steps / lt.stepper_microsteps_per_m, lt.max_compression_m)
+    compression = tr.compression_m(steps)
     w = np.clip(np.array([p.wheel_speeds_radps for p in ps]), -lt.wheel_max_speed_radps, lt.wheel_max_speed_radps)
     eta = lt.spring_efficiency * d.efficiency_factor[idx]
     mass = np.full(m, tr.bot.mass_kg)

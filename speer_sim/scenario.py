@@ -54,7 +54,6 @@ class Scenario:
     description: str
     source: str
     gravity_mps2: float
-    motor_name: str
     motor_file: Motor  # the .eng the scenario names, resolved and parsed once: the planner gets this
     motor: ThrustCurve  # the same file sampled for the simulator's integration
     geometry: PitGeometry
@@ -346,7 +345,6 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
         description=desc,
         source=src,
         gravity_mps2=g,
-        motor_name=motor_name,
         motor_file=motor_file,
         motor=curve,
         geometry=geometry,

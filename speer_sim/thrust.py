@@ -9,16 +9,16 @@ delivered so far.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics import motor as _motor
 from speer_launcher.flight_dynamics.motor import Motor, MotorFileError
 
 FloatArray = NDArray[np.float64]
-__all__ = ["MotorFileError", "ThrustCurve", "d12", "find_motor", "from_motor", "load_eng", "parse_eng"]
+__all__ = ["MotorFileError", "ThrustCurve", "d12", "from_motor", "parse_eng"]
 
 
 @dataclass(frozen=True)
@@ -92,15 +92,6 @@ def parse_eng(text: str, source: str = "<string>") -> ThrustCurve:
     return from_motor(_motor.parse_eng(text, source))
 
 
-def load_eng(path: str | Path) -> ThrustCurve:
-    return from_motor(_motor.read_eng(path))
-
-
-def find_motor(name_or_path: str, motors_dir: str | Path = _motor.MOTOR_DIR) -> ThrustCurve:
-    """`D12` / `Estes_D12` (file stem or header name) in motors_dir, or a path to a .eng file."""
-    return from_motor(_motor.load_motor(name_or_path, motors_dir))
-
-
 def d12() -> ThrustCurve:
     """The Estes D12 of config/motors (HARDWARE.md's NAR RASP data); used by tests."""
-    return find_motor("D12")
+    return from_motor(_motor.load_motor("D12", config_dir() / "motors"))

@@ -22,10 +22,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from speer_launcher.common.paths import config_dir
 from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
 from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams
 from speer_sim.spring_launch import SpringParams
+
+FloatArray = NDArray[np.float64]
 
 
 class TruthError(ValueError):
@@ -47,9 +52,12 @@ class Truth:
         lp = self.launcher
         return SpringParams(lp.spring_constant_npm, lp.spring_mass_kg, lp.plate_mass_kg)
 
-    def compression_m(self, stepper_microsteps: float) -> float:
-        """True spring compression a stepper target gives (the real cable drum, not the plan's)."""
-        return float(stepper_microsteps) / self.launcher.stepper_microsteps_per_m
+    def compression_m(self, stepper_microsteps: FloatArray | float) -> FloatArray:
+        """True spring compression a stepper target gives (the real cable drum, not the plan's),
+        stopped at the spring's usable travel max_compression_m."""
+        lp = self.launcher
+        x = np.asarray(stepper_microsteps, dtype=float) / lp.stepper_microsteps_per_m
+        return np.minimum(x, lp.max_compression_m)
 
     def with_launcher(self, overrides: Mapping[str, float]) -> Truth:
         """The launcher as built with these LauncherParams fields changed (InputError if impossible)."""

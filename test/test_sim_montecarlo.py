@@ -382,7 +382,7 @@ def _world_flight(sc: scenario.Scenario, plan) -> SimWorld:  # type: ignore[no-u
     """The plan's commands sent to the world as the launcher's sim backends would."""
     w = SimWorld(sc, seed=3)
     w.set_elevation(plan.launch_angle_rad)
-    w.set_preload(sc.truth.compression_m(plan.stepper_target_microsteps))
+    w.set_preload(float(sc.truth.compression_m(plan.stepper_target_microsteps)))
     w.set_wheels(*plan.wheel_speeds_radps)
     w.load_attitude(mc.plan_loading_attitude(plan))
     w.release(0.0)
@@ -457,3 +457,20 @@ def test_montecarlo_and_solve_resolve_a_scenario_name_alike(capsys: pytest.Captu
     assert "no_such_pit.yaml" in capsys.readouterr().err
     with pytest.raises(scenario.ScenarioError, match="empty"):
         scenario.load(" ")
+
+
+def test_the_world_compresses_the_spring_by_its_own_cable_drum(nominal) -> None:  # type: ignore[no-untyped-def]
+    """Monte Carlo turns the plan's stepper target into compression with the truth's drum
+    (Truth.compression_m), stopped at the spring's travel."""
+    sc, plans = nominal
+    p = plans[0]
+    lp = sc.truth.launcher
+    coarse = replace(sc, truth=sc.truth.with_launcher({"stepper_microsteps_per_m": 0.9 * lp.stepper_microsteps_per_m}))
+    x = float(coarse.truth.compression_m(p.stepper_target_microsteps))
+    assert x == pytest.approx(p.stepper_target_microsteps / (0.9 * lp.stepper_microsteps_per_m))
+    tr = coarse.truth
+    eta = np.array([lp.spring_efficiency])
+    v = launch(tr.spring(), np.array([x]), eta, p.launch_angle_rad, tr.bot.mass_kg, sc.gravity_mps2).speed_mps[0]
+    assert mc.fly_plans(coarse, plans, _quiet(1)).launch_speed_mps[0] == pytest.approx(v, rel=1e-12)
+    assert v > 1.05 * p.launch_speed_mps
+    assert float(tr.compression_m(1e9)) == lp.max_compression_m
