@@ -270,3 +270,31 @@ def test_files_are_parsed_when_set_not_per_solve(ros_context, executor, tmp_path
     assert node.set_parameters([Parameter("motor", value="SPEER_E30")])[0].successful
     assert node.plan(_site(17.0, -40.0), math.radians(45.0)).motor == "SPEER_E30"
 
+
+def test_launch_angle_is_checked_against_the_launcher_limits(ros_context, executor, tmp_path):
+    """launch_angle_rad's range was a fixed [0, 1.57] whatever the launcher allows (10-80 deg)."""
+    from rclpy.parameter import Parameter
+
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    with pytest.raises(StartupError, match=r"launch_angle_rad=0\.1 .*outside the launcher's.*10\.0-80\.0 deg"):
+        TrajectorySolverNode(context=ros_context, parameter_overrides=[Parameter("launch_angle_rad", value=0.1)])
+    node = add_node(executor, TrajectorySolverNode(context=ros_context))
+    res = node.set_parameters([Parameter("launch_angle_rad", value=1.5)])[0]
+    assert not res.successful and "launch_angle_rad=1.5" in res.reason and "80.0 deg" in res.reason
+    assert node.set_parameters([Parameter("launch_angle_rad", value=1.3)])[0].successful  # 74.5 deg
+    text = (REPO / "config" / "launcher.yaml").read_text(encoding="utf-8")
+    narrow = tmp_path / "narrow.yaml"
+    narrow.write_text(
+        "\n".join(
+            "max_launch_angle_rad: 1.0472" if line.startswith("max_launch_angle_rad:") else line
+            for line in text.splitlines()
+        ),
+        encoding="utf-8",
+    )
+    res = node.set_parameters([Parameter("launcher_config", value=str(narrow))])[0]
+    assert not res.successful and "launch_angle_rad=1.3" in res.reason and "60.0 deg" in res.reason
+    both = node.set_parameters_atomically(
+        [Parameter("launcher_config", value=str(narrow)), Parameter("launch_angle_rad", value=1.0)]
+    )
+    assert both.successful and node.loaded.launcher.max_launch_angle_rad == 1.0472

@@ -68,12 +68,12 @@ class Loaded(NamedTuple):
 
 
 FILE_PARAMS = ("motor", "launcher_config", "bot_config", "scenario")
-LOADED_PARAMS = (*FILE_PARAMS, "lip_distance_m", "floor_depth_m", "far_wall_distance_m")
+LOADED_PARAMS = (*FILE_PARAMS, "lip_distance_m", "floor_depth_m", "far_wall_distance_m", "launch_angle_rad")
 
 
 def load_all(values: Mapping[str, Any], current: Loaded | None = None, changed: Iterable[str] = ()) -> Loaded:
-    """Parse what `values` names, reusing `current` for the parameters not in `changed`.
-    InputError names the parameter."""
+    """Parse what `values` names, reusing `current` for the parameters not in `changed`, and
+    check launch_angle_rad against the launcher's limits. InputError names the parameter."""
     changed = set(changed) if current is not None else set(LOADED_PARAMS)
 
     def load(name: str, loader: Callable[[str], Any], old: Any) -> Any:
@@ -95,6 +95,13 @@ def load_all(values: Mapping[str, Any], current: Loaded | None = None, changed: 
             floor_depth_m=float(values["floor_depth_m"]),
             far_wall_distance_m=float(values["far_wall_distance_m"]),
         )
+    th = float(values["launch_angle_rad"])
+    lo, hi = launcher.min_launch_angle_rad, launcher.max_launch_angle_rad
+    if not lo - 1e-12 <= th <= hi + 1e-12:
+        raise InputError(
+            f"launch_angle_rad={th:g} ({math.degrees(th):.1f} deg) is outside the launcher's "
+            f"{lo:.4f}-{hi:.4f} rad ({math.degrees(lo):.1f}-{math.degrees(hi):.1f} deg)"
+        )
     return Loaded(motor, launcher, bot, geometry)
 
 
@@ -106,7 +113,7 @@ SPECS = (
     ParamSpec(
         "launch_angle_rad",
         math.radians(45.0),
-        "launch angle when auto_angle is false, rad",
+        "launch angle when auto_angle is false, rad (within the launcher file's min/max launch angle)",
         min_value=0.0,
         max_value=1.57,
     ),
@@ -214,7 +221,7 @@ class TrajectorySolverNode(Node):
         self.refusals = 0
         self.input_errors = 0
         self.latest: LaunchSolution | None = None
-        try:  # parse the files once; a bad one stops the node
+        try:  # parse the files once; a bad one, or an angle outside the launcher's limits, stops the node
             self.loaded = load_all(self.params)
         except InputError as exc:
             raise StartupError(str(exc)) from None
@@ -232,8 +239,8 @@ class TrajectorySolverNode(Node):
         return self.loaded.geometry
 
     def _check_set(self, params: list[Any]) -> SetParametersResult:
-        """Parse the files a set names (only those); the result is adopted by _adopt_set once
-        every check has accepted the set."""
+        """Parse the files a set names (only those) and check the angle against the launcher;
+        the result is adopted by _adopt_set once every check has accepted the set."""
         self._staged = None
         changed = [p.name for p in params if p.name in LOADED_PARAMS]
         if not changed:
