@@ -8,10 +8,11 @@ a lower value is rejected at load with the field and the floor.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
+
+from speer_sim.truth import finite_float, short_repr
 
 FLOORS: dict[str, float] = {
     "spring_efficiency_rel": 0.03,
@@ -54,10 +55,11 @@ class NoiseModel:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(float(v)):
-                raise NoiseError(f.name, f"must be a finite number, got {v!r}")
+            fv = finite_float(v)
+            if fv is None:
+                raise NoiseError(f.name, f"must be a finite number, got {short_repr(v)}")
             floor = FLOORS[f.name]
-            if float(v) < floor:
+            if fv < floor:
                 raise NoiseError(
                     f.name, f"{v} is below the hardware floor {floor} (a scenario may raise noise, never lower it)"
                 )
@@ -69,7 +71,10 @@ class NoiseModel:
         for k in data:
             if k not in known:
                 raise NoiseError(str(k), f"unknown noise field (known: {', '.join(sorted(known))})")
+        vals: dict[str, float] = {}
         for k, v in data.items():
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise NoiseError(k, f"must be a number, got {v!r}")
-        return cls(**{k: float(v) for k, v in data.items()})
+            fv = finite_float(v)
+            if fv is None:
+                raise NoiseError(k, f"must be a finite number, got {short_repr(v)}")
+            vals[k] = fv
+        return cls(**vals)

@@ -25,7 +25,7 @@ from speer_sim.bot_timing import BotTimingError, BotTimingParams
 from speer_sim.noise import NoiseError, NoiseModel
 from speer_sim.terrain import Terrain, TerrainSpec
 from speer_sim.thrust import ThrustCurve, from_motor
-from speer_sim.truth import Truth, TruthError
+from speer_sim.truth import Truth, TruthError, finite_float, short_repr
 from speer_sim.truth import from_mapping as truth_from_mapping
 
 GEOMETRY_FIELDS = ("lip_distance_m", "floor_depth_m", "far_wall_distance_m", "lip_height_m", "overhang_m")
@@ -96,9 +96,9 @@ def _terrain_cache(spec: TerrainSpec) -> Terrain:
 def _num(src: str, field: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ScenarioError(src, field, f"must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ScenarioError(src, field, f"must be finite, got {v}")
+    v = finite_float(value)
+    if v is None:
+        raise ScenarioError(src, field, f"must be finite, got {short_repr(value)}")
     if positive and v <= 0:
         raise ScenarioError(src, field, f"must be > 0, got {v}")
     if non_negative and v < 0:

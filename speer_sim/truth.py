@@ -64,6 +64,24 @@ class Truth:
         return replace(self, launcher=replace(self.launcher, **dict(overrides))) if overrides else self
 
 
+def short_repr(v: Any, limit: int = 40) -> str:
+    """repr for an error message, cut short (a 400-digit YAML integer is one value, not a page)."""
+    r = repr(v)
+    return r if len(r) <= limit else f"{r[:limit]}... ({len(r)} characters)"
+
+
+def finite_float(v: Any) -> float | None:
+    """v as a finite float, or None if v is not a number (bool is not), overflows a float (a huge
+    YAML integer) or is inf/nan."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return None
+    try:
+        f = float(v)
+    except OverflowError:
+        return None
+    return f if math.isfinite(f) else None
+
+
 def nominal() -> Truth:
     """The hardware as config/bot.yaml and config/launcher.yaml describe it."""
     cfg = config_dir()  # at this call, so SPEER_CONFIG_DIR set after import still counts
@@ -88,9 +106,10 @@ def from_mapping(data: Mapping[str, Any] | None, base: Truth | None = None) -> T
         for k, v in sec.items():
             if k not in known:
                 raise TruthError(f"{key}.{k}", f"unknown field (allowed: {', '.join(sorted(known))})")
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
-                raise TruthError(f"{key}.{k}", f"must be a finite number, got {v!r}")
-            vals[k] = float(v)
+            fv = finite_float(v)
+            if fv is None:
+                raise TruthError(f"{key}.{k}", f"must be a finite number, got {short_repr(v)}")
+            vals[k] = fv
         try:
             out[key] = replace(current, **vals)
         except InputError as exc:

@@ -57,6 +57,10 @@ def _write(tmp_path: Path, mutate) -> Path:  # type: ignore[no-untyped-def]
         (lambda d: d.update(truth={"bot": {"mass": 1.1}}), "truth.bot.mass", "unknown field"),
         (lambda d: d.update(truth={"launcher": {"spring_efficiency": 1.5}}), "truth.launcher", "within (0, 1]"),
         (lambda d: d.update(truth={"bot": {"mass_kg": "heavy"}}), "truth.bot.mass_kg", "finite number"),
+        # a YAML integer too large for a float: named, not an uncaught OverflowError
+        (lambda d: d.update(truth={"bot": {"mass_kg": 10**400}}), "truth.bot.mass_kg", "finite number"),
+        (lambda d: d["noise"].update(range_m=10**400), "noise.range_m", "finite number"),
+        (lambda d: d["geometry"].update(floor_depth_m=-(10**400)), "geometry.floor_depth_m", "must be finite"),
     ],
 )
 def test_bad_scenarios_name_file_field_reason(tmp_path: Path, mutate, field: str, reason: str) -> None:  # type: ignore[no-untyped-def]

@@ -422,8 +422,11 @@ def _newton(
     return b, err
 
 
-def _finite_burn(ctx: _Context, th: float, recommend: bool) -> tuple[BurnTables, _Burn, float, float, list[str], bool]:
-    """(tables, burn, omega, impulse needed, problems, coned) of the plan aimed at ctx.aim_z."""
+def _finite_burn(
+    ctx: _Context, th: float, recommend: bool
+) -> tuple[BurnTables, _Burn, float, float, list[str], bool, bool]:
+    """(tables, burn, omega, impulse needed, problems, coned, lower bound) of the plan aimed at
+    ctx.aim_z; lower bound: the need is at the burn tables' largest scale, so only a lower bound."""
     g = ctx.g
     tables = burn_tables(ctx.motor, ctx.bot.mass_kg)
     tb = tables.burn_time_s
@@ -440,8 +443,8 @@ def _finite_burn(ctx: _Context, th: float, recommend: bool) -> tuple[BurnTables,
     problems: list[str] = []
     best: _Burn | None = None
     omega = 0.0
+    beyond = burn_s.scale >= tables.max_scale * (1.0 - 1e-9)  # at the tables' edge: a lower bound
     if burn_s.scale > 1.0:
-        beyond = burn_s.scale >= tables.max_scale * (1.0 - 1e-9)  # at the tables' edge: a lower bound
         problems.append(_impulse_problem(ctx, th, need, recommend, lower_bound=beyond))
         best = replace(burn_s, scale=1.0)  # fly the real motor straight: the touchdown it would give
     else:
@@ -481,14 +484,14 @@ def _finite_burn(ctx: _Context, th: float, recommend: bool) -> tuple[BurnTables,
         omega = best.omega
         problems.extend(spin_problems)
     assert best is not None
-    return tables, best, omega, need, problems, burn_s.scale <= 1.0 and best is not burn_s
+    return tables, best, omega, need, problems, burn_s.scale <= 1.0 and best is not burn_s, beyond
 
 
 def _finite(ctx: _Context, th: float, recommend: bool) -> LaunchSolution:
     """Plan, then raise the rest height until the burn's path clears the floor (see module doc)."""
     c = replace(ctx, rest_height_m=ctx.config.stop_height_m)
-    tables, best, omega, need, problems, coned = _finite_burn(c, th, recommend)
-    if need >= tables.max_scale * ctx.motor.total_impulse_ns * (1.0 - 1e-9):
+    tables, best, omega, need, problems, coned, lower_bound = _finite_burn(c, th, recommend)
+    if lower_bound:
         c = replace(c, impulse_lower_bound=True)
     if coned:
         spin = tables.spin(omega)
