@@ -269,3 +269,39 @@ def test_auto_skips_angles_that_cannot_cross_the_lip():
 def test_degenerate_sites_are_input_errors(call, name):
     with pytest.raises(InputError, match=name):
         call()
+
+
+def test_auto_picks_the_pinned_angles():
+    """The ranking key (lip margin, spring margin, sensitivity) keeps the angles the scored
+    ranking chose: 13 deg for the paper's lip 5 m / 40 m pit."""
+    sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62)
+    assert sol.feasible and math.degrees(sol.launch_angle_rad) == pytest.approx(13.0)
+    assert math.degrees(solve_lip_depth(1.3, 40.0, D12, gravity_mps2=1.62).launch_angle_rad) == pytest.approx(24.0)
+    imp = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, config=SolverConfig(model="impulsive"))
+    assert math.degrees(imp.launch_angle_rad) == pytest.approx(12.0)
+
+
+def test_auto_refusal_is_the_least_impulse_angle():
+    deep = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62)
+    assert not deep.feasible and math.degrees(deep.launch_angle_rad) == pytest.approx(45.0)
+    for deg in (44.0, 46.0):
+        other = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62, angle_rad=math.radians(deg))
+        assert other.impulse_required_ns > deep.impulse_required_ns
+    assert "deepest reachable floor" in deep.reason  # re-planned with the full refusal text
+
+
+def test_auto_refusal_falls_back_to_a_computed_plan(monkeypatch):
+    """If re-planning the least-impulse angle fails, auto used to raise InputError (exit 2) for a
+    site it had already planned and refused (exit 1): it now returns the last plan it computed."""
+    from speer_launcher.flight_dynamics import solver
+
+    plan = solver._plan_at_angle
+
+    def flaky(ctx, th, recommend=True):
+        if recommend:
+            raise InputError("finite-burn solve did not converge for this site (miss 1 m)")
+        return plan(ctx, th, recommend)
+
+    monkeypatch.setattr(solver, "_plan_at_angle", flaky)
+    sol = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62)
+    assert not sol.feasible and "impulse needed" in sol.reason

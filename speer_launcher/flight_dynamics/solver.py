@@ -271,13 +271,15 @@ def _auto(
     """Least arrival-time sensitivity to v0 among angles that clear the lip with margin and leave
     config.auto_spring_margin of the spring's travel and force unused.
 
-    Candidates are ranked on the ballistic coast (cheap), then planned in that order; the first
-    feasible plan within the spring margin wins. A feasible plan that eats into the margin is
-    returned only if no angle keeps it (extras spring_use says how close it is)."""
+    Candidates are ranked on the ballistic coast (cheap) by the key (short of the lip margin,
+    into the spring margin, sensitivity, angle), then planned in that order; the first feasible
+    plan within the spring margin wins. A feasible plan that eats into the margin is returned only
+    if no angle keeps it (extras spring_use says how close it is). If nothing is feasible: the
+    refusal at the angle of least impulse, among those that clear the lip margin if any."""
     lo, hi = launcher.min_launch_angle_rad, launcher.max_launch_angle_rad
     n = max(2, round(math.degrees(hi - lo) / config.angle_step_deg) + 1)
     within = 1.0 - config.auto_spring_margin
-    ranked: list[tuple[float, float]] = []
+    ranked: list[tuple[bool, bool, float, float]] = []  # (short of the lip margin, tight spring, sens, angle)
     for th in np.linspace(lo, hi, n):
         try:  # an angle whose coast cannot pass the lip crossing or reach the site: skip it
             ctx = context(float(th))
@@ -287,41 +289,53 @@ def _auto(
         clearance = ballistics.height_at(ctx.geometry.lip_distance_m, v0, float(th), g)
         clearance -= ctx.geometry.lip_height_m + ctx.radius
         sens = ballistics.arrival_time_sensitivity(ctx.target_z, v0, float(th), g)
-        penalty = 0.0 if clearance >= config.auto_min_lip_clearance_m else 1e6
-        penalty += 0.0 if _spring_use(ctx, _compression(ctx, v0, float(th))) <= within else 1e3
-        ranked.append((sens + penalty, float(th)))
+        tight_spring = _spring_use(ctx, _compression(ctx, v0, float(th))) > within
+        ranked.append((clearance < config.auto_min_lip_clearance_m, tight_spring, sens, float(th)))
     if not ranked:
         raise InputError("no launch angle reaches the site")
     ranked.sort()
-    # if nothing is feasible: the angle of least impulse, among those that clear the lip if any
-    least: tuple[bool, float, float] | None = None  # (lip penalty, impulse needed, angle)
+    refusals: list[tuple[bool, float, float]] = []  # (short of the lip margin, impulse needed, angle)
     tight: LaunchSolution | None = None  # the best feasible plan that eats into the spring margin
+    last: LaunchSolution | None = None  # the last plan actually computed
     unplannable: list[str] = []
-    for score, th in ranked:
+    for short, _tight, _sens, th in ranked:
         try:
             ctx = context(th)
-            if least is not None:  # already short of impulse once: check this angle's need first (cheap)
-                need = impulse_needed(ctx, th)
+            if refusals:  # already refused once: check this angle's need first (cheap, same measure)
+                need = _screen_need(ctx, th)
                 if need > ctx.motor.total_impulse_ns:
-                    least = min(least, (score >= 1e6, need, th))
+                    refusals.append((short, need, th))
                     continue
             sol = _plan_at_angle(ctx, th, recommend=False)
-        except InputError as exc:  # this angle cannot be planned (stroke resolution, no convergence)
+        except InputError as exc:  # this angle cannot be planned (no convergence)
             unplannable.append(str(exc))
             continue
+        last = sol
         if sol.feasible:
             sol = replace(sol, extras={**sol.extras, "angle_auto": 1.0})
             if sol.extras["spring_use"] <= within:
                 return sol
             tight = tight or sol
         else:
-            cand = (score >= 1e6, sol.impulse_required_ns, th)
-            least = cand if least is None else min(least, cand)
+            refusals.append((short, sol.impulse_required_ns, th))
     if tight is not None:
         return tight
-    if least is None:
-        raise InputError(f"no launch angle gives a plan for this site: {unplannable[0]}")
-    return _plan_at_angle(context(least[2]), least[2])
+    for _short, _need, th in sorted(refusals):  # re-plan with the full refusal text (recommendation)
+        try:
+            return _plan_at_angle(context(th), th)
+        except InputError as exc:  # a screened angle that cannot be planned: the next one
+            unplannable.append(str(exc))
+    if last is not None:
+        return last
+    raise InputError(f"no launch angle gives a plan for this site: {unplannable[0]}")
+
+
+def _screen_need(ctx: _Context, th: float) -> float:
+    """impulse_needed as the plan at this angle would report it (impulse_required_ns): the finite
+    model aims at the same burn-end rest point as _finite's first solve."""
+    if ctx.config.model == "finite":
+        ctx = replace(ctx, rest_height_m=ctx.config.stop_height_m)
+    return impulse_needed(ctx, th)
 
 
 # ---------------------------------------------------------------- one angle
