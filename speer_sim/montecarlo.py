@@ -93,6 +93,7 @@ class FlownBatch:
     spin_axis_error_rad: FloatArray
     launch_speed_mps: FloatArray
     clock_error_s: FloatArray  # bot's detected tube exit - true separation; NaN: no launch detected
+    exit_attitude: FloatArray  # (N, 4) body -> terrain at tube exit (identity where not flown)
     timing: BotTimingParams
 
 
@@ -321,7 +322,8 @@ def fly_plans(
     v0s = np.full(n, np.nan)
     clock = np.full(n, np.nan)
     if m == 0:
-        return FlownBatch(plans, feasible, FlightResult.unflown(n), speed, err, axis_err, v0s, clock, bt)
+        q_exit = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        return FlownBatch(plans, feasible, FlightResult.unflown(n), speed, err, axis_err, v0s, clock, q_exit, bt)
     ps: list[LaunchSolution] = [p for p in (plans[i] for i in idx) if p is not None]
     # commands, limited by the real actuators (cable travel, servo speed)
     theta = np.array([p.launch_angle_rad for p in ps]) + d.launch_angle_err_rad[idx]
@@ -371,7 +373,9 @@ def fly_plans(
     full.q[idx] = res.q
     full.m[idx] = res.m
     full.ignition_s[idx] = res.ignition_s
-    return FlownBatch(plans, feasible, full, speed, err, axis_err, v0s, clock, bt)
+    q_exit = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    q_exit[idx] = q0
+    return FlownBatch(plans, feasible, full, speed, err, axis_err, v0s, clock, q_exit, bt)
 
 
 def run(

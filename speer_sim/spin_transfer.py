@@ -9,6 +9,12 @@ phase at ignition: the attitude at ignition from the plan's cone definition, rot
 plan's spin over the ignition time. The angular velocity the bot actually gets comes only from the
 wheel speeds through this transfer, never from the plan's spin rate.
 
+When the loading attitude holds: at tube exit (separation, flight t = 0), the instant the plan's
+ignition time counts from. The bot spins in the wheels before and during the stroke; the launcher
+opens the latch so that, after the nominal stroke, the bot leaves the tube with this attitude. A
+latch opening dt off the command leaves it advanced by w dt (Monte Carlo's release_err_s). Monte
+Carlo (montecarlo.fly_plans) and the world (world.SimWorld.release) both start the flight from it.
+
 Frames. The plan lives in the launch frame: x horizontal along the launcher's azimuth (toward the
 pit), y left, z up, origin at the tube exit. The simulated world (terrain, target, ray casts, the
 bot's truth) lives in the terrain frame: the scenario's frame, same origin and z, with the launch

@@ -137,7 +137,8 @@ class SimWorld:
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
         self.release_t = t_now + self.stroke_s  # separation instant (flight t = 0)
-        q0 = quat_mul(self._q_load_terrain()[None, :], quat_exp(w_b * self.stroke_s))
+        # the loading attitude is the attitude at tube exit (spin_transfer.py), as in Monte Carlo
+        q0 = self._q_load_terrain()[None, :]
         v = v0 * np.array([[math.cos(th) * math.cos(az), math.cos(th) * math.sin(az), math.sin(th)]])
         self._state0 = BodyState(np.zeros((1, 3)), v, q0, w_b, np.full(1, self.truth.bot.mass_kg))
         self._pulse = (st.pulse_t_s, st.pulse_accel_mps2[0])
@@ -186,9 +187,15 @@ class SimWorld:
 
     # --- truth queries -----------------------------------------------------------------------
     def bot(self, t_now: float) -> BotTruth:
-        if self.release_t is None or self._flight is None or t_now < self.release_t:
+        if self.release_t is None or self._flight is None or self._state0 is None:
+            # in the wheels, latch closed: the loader's attitude (the spin phase before the latch
+            # opens is not modelled: the launcher times the latch to it)
             w = body_rates(self.wheels[0], self.wheels[1], 0.0, 0.0, self.truth.bot.radius_m, self.lp.wheel_radius_m)[0]
             return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), self._q_load_terrain(), w)
+        if t_now < self.release_t:  # in the stroke (or before it): spinning up to the exit attitude
+            s0 = self._state0
+            q = quat_mul(s0.q, quat_exp(s0.w_b * (t_now - self.release_t)))[0]
+            return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), q, s0.w_b[0].copy())
         tf = t_now - self.release_t
         fr = self._flight
         if tf >= fr.t_s[0]:

@@ -20,7 +20,7 @@ from speer_sim import montecarlo as mc
 from speer_sim import scenario
 from speer_sim.bot_timing import LaunchDetection
 from speer_sim.rigid_body import quat_conj, quat_mul, quat_rotate
-from speer_sim.spin_transfer import body_rates
+from speer_sim.spin_transfer import body_rates, launch_to_terrain
 from speer_sim.spring_launch import launch
 from speer_sim.world import SimWorld
 
@@ -474,3 +474,25 @@ def test_the_world_compresses_the_spring_by_its_own_cable_drum(nominal) -> None:
     assert mc.fly_plans(coarse, plans, _quiet(1)).launch_speed_mps[0] == pytest.approx(v, rel=1e-12)
     assert v > 1.05 * p.launch_speed_mps
     assert float(tr.compression_m(1e9)) == lp.max_compression_m
+
+
+def test_world_and_monte_carlo_leave_the_tube_with_the_loading_attitude(  # type: ignore[no-untyped-def]
+    nominal, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """One meaning of the loading attitude on both paths: the attitude at tube exit (spin_transfer.py),
+    not at the latch opening (the world used to add w x stroke time, ~5 deg)."""
+    sc0, plans = nominal
+    sc = _at_azimuth(sc0, math.radians(20.0), monkeypatch)
+    b = mc.fly_plans(sc, plans, _quiet(1))
+    w = _world_flight(sc, plans[0])
+    assert w.release_t is not None
+    q_world = w.bot(w.release_t).q
+    expect = quat_mul(launch_to_terrain(math.radians(20.0))[None, :], mc.plan_loading_attitude(plans[0])[None, :])[0]
+    np.testing.assert_allclose(b.exit_attitude[0], expect, atol=1e-12)
+    np.testing.assert_allclose(q_world, expect, atol=1e-12)
+    # in the stroke the world's bot is still turning toward it
+    mid = w.bot(w.release_t - 0.5 * w.stroke_s)
+    assert mid.phase == "loaded"
+    rel = quat_mul(quat_conj(mid.q[None, :]), q_world[None, :])[0]
+    turned = 2.0 * math.atan2(float(np.linalg.norm(rel[1:])), abs(float(rel[0])))
+    assert turned == pytest.approx(float(np.linalg.norm(mid.w_b)) * 0.5 * w.stroke_s, rel=1e-9)

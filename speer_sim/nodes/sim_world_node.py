@@ -106,7 +106,7 @@ class SimWorldNode(Node):
             self.diagnostics.health.error(
                 type(exc).__name__, f"rejected actuator event {msg.event}: {exc}", level=Level.WARN
             )
-            self.get_logger().error(f"rejected actuator event {msg.event}: {exc}", throttle_duration_sec=1.0)
+            self.get_logger().warning(f"rejected actuator event {msg.event}: {exc}", throttle_duration_sec=1.0)
 
     def on_ray_cast(self, request: Any, response: Any) -> Any:
         """Truth range along any ray; a zero direction is answered as no hit, never raised."""
