@@ -305,3 +305,17 @@ def test_auto_refusal_falls_back_to_a_computed_plan(monkeypatch):
     monkeypatch.setattr(solver, "_plan_at_angle", flaky)
     sol = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62)
     assert not sol.feasible and "impulse needed" in sol.reason
+
+
+def test_an_unreadable_library_motor_is_named_in_the_recommendation(tmp_path):
+    """A malformed .eng in the motor library was skipped silently (and emptied the whole library)."""
+    import shutil
+    from pathlib import Path
+
+    lib = tmp_path / "motors"
+    shutil.copytree(Path(__file__).resolve().parent.parent / "config" / "motors", lib)
+    (lib / "SPEER_X.eng").write_text("; a comment\nX 29 124 0\n0.1 10\n", encoding="utf-8")
+    cfg = SolverConfig(motor_dir=str(lib))
+    sol = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62, angle_rad=DEG45, config=cfg)
+    assert not sol.feasible and "such as SPEER_E30" in sol.reason  # the readable motors still count
+    assert "(SPEER_X.eng unreadable: line 2: header needs 7 fields" in sol.reason

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import functools
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -42,7 +43,7 @@ import numpy as np
 
 from speer_launcher.flight_dynamics import ballistics, coning, spring
 from speer_launcher.flight_dynamics.burn import BurnTables, burn_tables
-from speer_launcher.flight_dynamics.motor import Motor, available_motors, default_motor_dir
+from speer_launcher.flight_dynamics.motor import Motor, default_motor_dir, read_eng
 from speer_launcher.flight_dynamics.plan import (
     BotParams,
     InputError,
@@ -589,10 +590,11 @@ def _impulse_problem(ctx: _Context, th: float, need: float, recommend: bool, *, 
         f"; deepest reachable floor {depth:.1f} m (lip {ctx.geometry.lip_distance_m:g} m, {math.degrees(th):.1f} deg)"
     )
     if ctx.config.recommend_motor:
-        bigger = _recommend(ctx, th, need)
+        bigger, unreadable = _recommend(ctx, th, need)
         text += f"; needs a motor of {'>' if lower_bound else '>='} {need:.1f} N*s class" + (
             f" such as {bigger}" if bigger else " (none in the motor library)"
         )
+        text += "".join(f" ({note})" for note in unreadable)
     return text
 
 
@@ -634,34 +636,49 @@ def impulse_needed(ctx: _Context, th: float, *, rocket: bool = False) -> float:
     return c * m0 * (1.0 - math.exp(-vf / c))
 
 
-def _recommend(ctx: _Context, th: float, need: float) -> str | None:
-    """The smallest library motor that reaches this site at this angle (its own curve shape)."""
+def _recommend(ctx: _Context, th: float, need: float) -> tuple[str | None, tuple[str, ...]]:
+    """The smallest library motor that reaches this site at this angle (its own curve shape), and
+    the library files that could not be read."""
     cfg = replace(
         ctx.config, recommend_motor=False, model="impulsive" if ctx.config.model == "paper" else ctx.config.model
     )
-    for m in _motor_library(ctx.config.motor_dir or str(default_motor_dir())):
+    motors, unreadable = _motor_library(ctx.config.motor_dir or str(default_motor_dir()))
+    for m in motors:
         if m.total_impulse_ns < need or m.propellant_mass_kg >= ctx.bot.mass_kg:
             continue
         try:
             if impulse_needed(replace(ctx, motor=m, config=cfg), th) <= m.total_impulse_ns:
-                return m.name
+                return m.name, unreadable
         except InputError:
             continue
-    return None
+    return None, unreadable
 
 
-def _motor_library(motor_dir: str) -> tuple[Motor, ...]:
-    """available_motors(motor_dir), parsed once per set of files (name, size, mtime)."""
+def _motor_library(motor_dir: str) -> tuple[tuple[Motor, ...], tuple[str, ...]]:
+    """(motors, unreadable) of motor_dir, parsed once per set of files (name, size, mtime);
+    unreadable says which .eng files were skipped and why ("SPEER_X.eng unreadable: line 3: ...")."""
     try:
         files = tuple((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in sorted(Path(motor_dir).glob("*.eng")))
-        return _parsed_library(motor_dir, files)
-    except (InputError, OSError):
-        return ()
+    except OSError as exc:  # the directory changed under the scan
+        return (), (f"motor library {motor_dir} unreadable: {exc}",)
+    return _parsed_library(motor_dir, files)
 
 
 @functools.lru_cache(maxsize=8)
-def _parsed_library(motor_dir: str, _files: tuple[tuple[str, int, int], ...]) -> tuple[Motor, ...]:
-    return tuple(available_motors(Path(motor_dir)))
+def _parsed_library(
+    motor_dir: str, files: tuple[tuple[str, int, int], ...]
+) -> tuple[tuple[Motor, ...], tuple[str, ...]]:
+    motors: list[Motor] = []
+    unreadable: list[str] = []
+    for name, _size, _mtime in files:
+        path = Path(motor_dir) / name
+        try:
+            motors.append(read_eng(path))
+        except InputError as exc:
+            why = str(exc).removeprefix(f"{path}:").strip()
+            why = re.sub(r"^(\d+): ", r"line \1: ", why)
+            unreadable.append(f"{name} unreadable: {why}")
+    return tuple(sorted(motors, key=lambda m: m.total_impulse_ns)), tuple(unreadable)
 
 
 def _trajectory(ctx: _Context, th: float, tables: BurnTables, b: _Burn, omega: float) -> dict[str, np.ndarray]:
