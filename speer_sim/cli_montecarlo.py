@@ -3,7 +3,8 @@
 Trade studies: `--set KEY=VALUE` (repeatable) overrides a LauncherParams field of the launcher as
 built, for the planner (config/launcher.yaml) and the world's truth (that file plus the scenario's
 `truth:` section) alike, e.g. `--set wheel_max_speed_radps=37.7` for wheels 3x faster; `--stop-height` and
-`--max-touchdown-speed` are the solver options of `speer solve` (add_solver_options)."""
+`--max-touchdown-speed` are the solver options of `speer solve` (add_solver_options, which also
+lets negative numbers such as `--stop-height -1e-3` through as values to be refused by name)."""
 
 from __future__ import annotations
 

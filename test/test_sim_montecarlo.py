@@ -182,6 +182,11 @@ def test_cli_set_and_stop_height(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([*argv, "--set", "spring_efficiency=fast"]) == 2
     assert main([*argv, "--stop-height", "-1"]) == 2
     assert "stop_height_m" in capsys.readouterr().err
+    # -1e-3 is not a negative number to argparse: speer solve's allow_negative_numbers (through
+    # add_solver_options) makes it a value, refused by name rather than "expected one argument"
+    assert main([*argv, "--stop-height", "-1e-3"]) == 2
+    err = capsys.readouterr().err
+    assert "stop_height_m must be >= 0, got -0.001" in err and "expected one argument" not in err
 
 
 def test_paper_80m_is_infeasible_with_a_d12() -> None:
