@@ -70,19 +70,34 @@ def test_d12_80m_is_infeasible_and_names_the_motor():
     assert "deepest reachable floor" in sol.reason and "SPEER_E30" in sol.reason
 
 
-def test_infeasible_replans_reuse_the_recommendation_work():
+def test_infeasible_replans_reuse_the_recommendation_work(monkeypatch):
     """A Monte Carlo re-plans one infeasible pit per run: the envelope root-find behind 'deepest
-    reachable floor' is done once per (motor, gravity, lip, angle, bot, launcher, config)."""
-    from speer_launcher.flight_dynamics import solver
+    reachable floor' is done once per (motor, gravity, lip, angle, bot, launcher, config), not per
+    re-plan, and the re-plans say the same."""
+    from speer_launcher.flight_dynamics import envelope
 
-    solver._deepest_floor.cache_clear()
+    calls = []
+    deepest = envelope.deepest_floor
+
+    def counted(*args):
+        calls.append(args)
+        return deepest(*args)
+
+    monkeypatch.setattr(envelope, "deepest_floor", counted)
     geo = PitGeometry(5.0, 80.0, 70.0)
-    reasons = [solve(LaunchSite(23.0 + 0.01 * k, -80.0), geo, D12, gravity_mps2=1.62).reason for k in range(5)]
-    info = solver._deepest_floor.cache_info()
-    assert info.misses == 1 and info.hits == 4
-    for reason in reasons:
+    g = 1.6200001  # a gravity no other test uses, so the first re-plan is the first envelope call
+    sols = [solve(LaunchSite(23.0 + 0.01 * k, -80.0), geo, D12, gravity_mps2=g) for k in range(5)]
+    assert len(calls) == 1
+    assert len({s.launch_angle_rad for s in sols}) == 1
+    depths = {s.reason.split("deepest reachable floor ")[1].split(" m")[0] for s in sols}
+    assert len(depths) == 1 and float(depths.pop()) > 60.0
+    for sol in sols:
+        reason = sol.reason
+        assert not sol.feasible
         assert "impulse needed" in reason and "deepest reachable floor" in reason and "such as SPEER_E30" in reason
         assert "lip collision" not in reason  # auto reports the least-impulse angle that clears the lip
+    solve(LaunchSite(23.0, -80.0), PitGeometry(6.0, 80.0, 70.0), D12, gravity_mps2=g)  # another lip: its own
+    assert len(calls) == 2
 
 
 def test_impulse_beyond_the_burn_model_is_reported_as_a_lower_bound():

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from replay import replay
 
 from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
+from speer_launcher.flight_dynamics.plan import BotParams, InputError, LaunchSite, LaunchSolution, PitGeometry
 from speer_launcher.flight_dynamics.solver import SolverConfig, solve, solve_lip_depth
 
 D12 = load_motor("D12")
@@ -40,8 +40,10 @@ def test_reachable_sites_replay_soft(depth, lip, angle, gravity):
 # like the real ones, sites next to the launcher in weak gravity (strokes of a few microsteps, or
 # none), wild sizes up to 1e12 m, and now and then the malformed ones (NaN, inf, 0, wrong sign).
 EDGES = (math.nan, math.inf, -math.inf, 0.0, -1.0, 5e-324, 1e308)
-# Words an InputError must use to name the input it rejects.
-INPUT_WORDS = ("x_m", "z_m", "site", "gravity", "lip_distance", "far_wall", "depth", "angle", "motor", "stroke")
+# An InputError for a well-formed input names why no plan exists (the input itself is fine).
+NO_PATH = ("no launch angle reaches the site", "no ballistic path at launch angle", "did not converge for this site")
+RADIUS_M = BotParams().radius_m
+LIMIT_M = 1.0e9  # solver.MAX_DISTANCE_M, restated
 
 
 def _log_uniform(rng: random.Random, lo: float, hi: float) -> float:
@@ -81,6 +83,35 @@ def random_inputs(rng: random.Random) -> dict:
     }
 
 
+def _bad(v: float, *, limit: float = math.inf) -> bool:
+    return not (math.isfinite(v) and 0.0 < v <= limit)
+
+
+def expected_words(inp: dict) -> set[str]:
+    """The words an InputError must contain for this input: one per malformed value in it (the
+    message may name any one, validation stops at the first); empty if every value is valid."""
+    words: set[str] = set()
+    radius = 0.0 if inp["model"] == "paper" else RADIUS_M
+    if _bad(inp["g"], limit=100.0):
+        words.add("gravity_mps2")
+    th = inp["angle"]
+    if th is not None and not math.radians(10.0) - 1e-12 <= th <= math.radians(80.0) + 1e-12:  # or NaN
+        words.add("launch angle")
+    if inp["paper_case"]:
+        lip, depth, far = inp["lip"], -inp["z"], inp["far"]
+        if _bad(lip, limit=LIMIT_M):
+            words.add("lip_distance_m")
+        if _bad(depth, limit=LIMIT_M) or depth <= radius:
+            words.add("depth_m")
+        if _bad(far) or (math.isfinite(lip) and far <= lip):
+            words.add("far_wall_distance_m")
+    elif max(inp["x"], -inp["z"]) > LIMIT_M:
+        words.add("x_m, z_m")
+    elif inp["z"] + radius >= 0.0:
+        words.add("z_m")
+    return words
+
+
 def _attempt(inp: dict) -> str:
     """Run one input: 'bad site' (rejected before the solver), 'input error' (rejected by the
     solver), 'refused' (an infeasible plan), 'feasible'."""
@@ -113,7 +144,11 @@ def _attempt(inp: dict) -> str:
     except InputError as exc:
         text = str(exc)
         assert text and "\n" not in text
-        assert any(w in text for w in INPUT_WORDS), f"InputError names no input: {text!r}"
+        words = expected_words(inp)
+        if words:
+            assert any(w in text for w in words), f"InputError names none of {sorted(words)}: {text!r}"
+        else:
+            assert any(w in text for w in NO_PATH), f"InputError for a well-formed input: {text!r} ({inp})"
         return "input error"
     assert isinstance(sol, LaunchSolution)
     if not sol.feasible:
