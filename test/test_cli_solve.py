@@ -195,6 +195,7 @@ def test_envelope_help_states_its_real_default(capsys):
         ("spring_efficiency: [1, 2]", "spring_efficiency: expected a number"),
         ("spring_efficiency: 1.5", "spring_efficiency must be within (0, 1]"),
         ("spring_eficiency: 0.9", "unknown key(s) spring_eficiency"),
+        ("spring_efficiency: 1" + "0" * 400, "spring_efficiency: 10000000000000000000... is too large for a float"),
     ],
 )
 def test_bad_config_file_names_the_file_and_the_key(capsys, tmp_path, repo, line, why):
@@ -255,3 +256,19 @@ def test_negative_numbers_helper_is_public_behaviour_only():
     plain.add_argument("--v", type=float)
     with pytest.raises(SystemExit):
         plain.parse_args(["--v", "-1e-3"])
+
+
+def test_hardware_files_must_give_every_key(capsys, tmp_path, repo):
+    """config/launcher.yaml and bot.yaml are also the simulator's truth: a key left out used to
+    fall back silently to the dataclass default."""
+    text = (repo / "config" / "launcher.yaml").read_text(encoding="utf-8").splitlines()
+    launcher = tmp_path / "launcher.yaml"
+    drop = ("wheel_radius_m:", "max_cone_angle_rad:")
+    launcher.write_text("\n".join(t for t in text if not t.startswith(drop)), encoding="utf-8")
+    assert main(["solve", "--site", "17", "-40", "--launcher-config", str(launcher)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{launcher}: missing key(s) max_cone_angle_rad, wheel_radius_m" in err and "\n" not in err
+    bot = tmp_path / "bot.yaml"
+    bot.write_text("mass_kg: 1.0\n", encoding="utf-8")
+    assert main(["solve", "--site", "17", "-40", "--bot-config", str(bot)]) == 2
+    assert f"{bot}: missing key(s) radius_m" in capsys.readouterr().err

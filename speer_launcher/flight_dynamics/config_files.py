@@ -1,5 +1,8 @@
 """Read the plain YAML parameter files (config/launcher.yaml, bot.yaml, scenarios) into the
-frozen dataclasses, so bad files fail as InputError naming the file and the key."""
+frozen dataclasses, so bad files fail as InputError naming the file and the key.
+
+The hardware files (launcher, bot) must give every key: they are the planner's model and the
+simulator's truth, so a field silently left at the dataclass default is a hazard."""
 
 from __future__ import annotations
 
@@ -36,13 +39,16 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-def _build(cls: type[T], data: Any, where: str) -> T:
+def _build(cls: type[T], data: Any, where: str, *, require_all: bool = False) -> T:
+    """cls from a YAML mapping; require_all: every field must be given (no dataclass default)."""
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a mapping")
     known = {f.name for f in fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - known)
+    unknown = sorted(set(data) - known, key=str)
     if unknown:
-        raise InputError(f"{where}: unknown key(s) {', '.join(unknown)} (known: {', '.join(sorted(known))})")
+        raise InputError(
+            f"{where}: unknown key(s) {', '.join(map(str, unknown))} (known: {', '.join(sorted(known))})"
+        )
     values: dict[str, float] = {}
     for k, v in data.items():
         if isinstance(v, bool) or not isinstance(v, int | float | str):
@@ -51,7 +57,13 @@ def _build(cls: type[T], data: Any, where: str) -> T:
             values[k] = float(v)
         except ValueError:
             raise InputError(f"{where}: {k}: expected a number, got {v!r}") from None
-    missing = sorted(f.name for f in fields(cls) if f.name not in values and f.default is MISSING)  # type: ignore[arg-type]
+        except OverflowError:  # an integer past float range (1e309 written out)
+            raise InputError(f"{where}: {k}: {str(v)[:20]}... is too large for a float") from None
+    missing = sorted(
+        f.name
+        for f in fields(cls)  # type: ignore[arg-type]
+        if f.name not in values and (require_all or (f.default is MISSING and f.default_factory is MISSING))
+    )
     if missing:
         raise InputError(f"{where}: missing key(s) {', '.join(missing)}")
     try:
@@ -63,13 +75,13 @@ def _build(cls: type[T], data: Any, where: str) -> T:
 def load_launcher(path: str | Path | None = None) -> LauncherParams:
     """A launcher YAML; None: <config dir>/launcher.yaml, looked up now."""
     path = config_dir() / "launcher.yaml" if path is None else path
-    return _build(LauncherParams, read_yaml(path), str(path))
+    return _build(LauncherParams, read_yaml(path), str(path), require_all=True)
 
 
 def load_bot(path: str | Path | None = None) -> BotParams:
     """A bot YAML; None: <config dir>/bot.yaml, looked up now."""
     path = config_dir() / "bot.yaml" if path is None else path
-    return _build(BotParams, read_yaml(path), str(path))
+    return _build(BotParams, read_yaml(path), str(path), require_all=True)
 
 
 def scenario_path(name_or_path: str | Path, config_dir: str | Path | None = None) -> Path:
