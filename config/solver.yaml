@@ -5,7 +5,7 @@ trajectory_solver:
     motor: D12                     # name in config/motors/ or a path to a .eng file
     gravity_mps2: 1.62             # Moon (paper: 1.62 in the text, 1.625 in its notation table)
     auto_angle: true               # the solver picks the angle (least arrival-time sensitivity that clears the lip)
-    launch_angle_rad: 0.7854       # used when auto_angle is false (45 deg)
+    launch_angle_rad: 0.7854       # used when auto_angle is false (45 deg); within the launcher file's min/max
     scenario: ""                   # name in config/scenarios/ or a path to a scenario YAML; its geometry: is the pit
     launcher_config: ""            # launcher YAML (LauncherParams); empty = config/launcher.yaml
     bot_config: ""                 # bot YAML (BotParams); empty = config/bot.yaml
