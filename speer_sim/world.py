@@ -53,9 +53,12 @@ class BotTruth:
 
 
 class SimWorld:
-    def __init__(self, sc: scenario.Scenario, seed: int = 0, truth: Truth | None = None) -> None:
-        """truth: the real bot and launcher (default the scenario's, truth.py)."""
+    def __init__(self, sc: scenario.Scenario, seed: int = 0, truth: Truth | None = None, noise: bool = True) -> None:
+        """truth: the real bot and launcher (default the scenario's, truth.py). noise: draw the
+        scenario's spring-efficiency and wheel-slip noise at each release (False: the truth's exact
+        efficiency and no slip, nothing drawn -- the noise-free world of Monte Carlo's Draws.none)."""
         self.sc = sc
+        self.noise = bool(noise)
         self.truth = truth if truth is not None else sc.truth
         self.lp = self.truth.launcher
         self.rng = np.random.default_rng(seed)
@@ -116,11 +119,14 @@ class SimWorld:
         self.q_load = q / norm
 
     def release(self, t_now: float) -> None:
-        """Latch opens at t_now: the stroke runs (noisy efficiency), the bot leaves the tube."""
+        """Latch opens at t_now: the stroke runs (noisy efficiency unless noise is off), the bot
+        leaves the tube."""
         if self.release_t is not None:
             return
         nz = self.sc.noise
-        eta = self.lp.spring_efficiency * (1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel))
+        eta = self.lp.spring_efficiency
+        if self.noise:
+            eta *= 1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel)
         st = launch(
             self.truth.spring(),
             np.array([self.compression_m]),
@@ -130,7 +136,7 @@ class SimWorld:
             self.sc.gravity_mps2,
             record_pulse=True,
         )
-        slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2)
+        slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2) if self.noise else np.zeros(2)
         r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
         w_b = body_rates(self.wheels[0], self.wheels[1], slips[0], slips[1], r_bot, r_wheel)
         th, az = self.elevation_rad, self.sc.launcher_pose.azimuth_rad

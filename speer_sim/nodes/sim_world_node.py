@@ -14,6 +14,8 @@ Rejected actuator events (non-finite or impossible values, missing values, an el
 launcher's range, wheel speeds beyond twice the servo limit) change nothing; they are logged
 (throttled) and counted by exception name on /diagnostics. Wheel speeds between the servo limit and
 twice it saturate at the limit (counted as saturated_wheel_commands, warning logged).
+Parameter `noise` (read-only, default true): false releases the bot with the truth's exact spring
+efficiency and no wheel slip (world.py), the noise-free world Monte Carlo flies with Draws.none.
 """
 
 from __future__ import annotations
@@ -37,6 +39,12 @@ TERRAIN_FRAME = "terrain"  # the world's truth frame (see the module docstring)
 PARAMS = (
     ParamSpec("scenario", "test_pit_40m", "scenario name in config/scenarios or a YAML path", read_only=True),
     ParamSpec("seed", 0, "random seed of the world's noise draws", min_value=0, max_value=2**31 - 1, read_only=True),
+    ParamSpec(
+        "noise",
+        True,
+        "draw the scenario's spring-efficiency and wheel-slip noise at release (false: noise-free truth)",
+        read_only=True,
+    ),
     ParamSpec("tick_hz", 100.0, "sim steps per wall second (Hz)", min_value=1.0, max_value=2000.0),
     ParamSpec("time_scale", 1.0, "sim seconds per wall second", min_value=0.01, max_value=100.0),
 )
@@ -57,7 +65,7 @@ class SimWorldNode(Node):
             sc = scenario.load(str(self.params["scenario"]))
         except scenario.ScenarioError as exc:
             raise StartupError(str(exc)) from exc
-        self.world = SimWorld(sc, int(self.params["seed"]))
+        self.world = SimWorld(sc, int(self.params["seed"]), noise=bool(self.params["noise"]))
         self.diagnostics = DiagnosticsPublisher(self, "world", "sim_world")
         self.diagnostics.health.ok(f"scenario {sc.name}")
         self.sim_time_s = 0.0
