@@ -26,7 +26,7 @@ NODES = {
 setup(
     name=PACKAGE,
     version="0.1.0",
-    packages=find_packages(include=["speer_launcher*", "speer_bot*", "speer_sim*"]),
+    packages=find_packages(include=["speer_common*", "speer_launcher*", "speer_bot*", "speer_sim*"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),

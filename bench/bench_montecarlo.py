@@ -11,7 +11,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from speer_sim import montecarlo
+from speer_sim.campaign import montecarlo
 
 
 def main() -> int:

@@ -16,8 +16,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import LaunchSite, PitGeometry
+from speer_common.motor import load_motor
+from speer_common.plan import LaunchSite, PitGeometry
 from speer_launcher.flight_dynamics.solver import solve
 
 

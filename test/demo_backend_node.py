@@ -14,10 +14,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from speer_launcher.common.backend import BackendRegistry
-from speer_launcher.common.diagnostics import DiagnosticsPublisher
-from speer_launcher.common.node_main import run_node
-from speer_launcher.common.params import ParamSpec, backend_spec, declare
+from speer_common.backend import BackendRegistry
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.node_main import run_node
+from speer_common.params import ParamSpec, backend_spec, declare
 
 REGISTRY: BackendRegistry[Any] = BackendRegistry("demo")
 

@@ -160,8 +160,8 @@ def test_scenario_by_name_and_no_silent_mixing(capsys):
 def test_solver_options_helpers_build_the_config():
     import argparse
 
+    from speer_common.plan import InputError
     from speer_launcher.cli.solve import add_solver_options, solver_config_from_args
-    from speer_launcher.flight_dynamics.plan import InputError
     from speer_launcher.flight_dynamics.solver import SolverConfig
 
     parser = argparse.ArgumentParser()
@@ -208,8 +208,8 @@ def test_bad_config_file_names_the_file_and_the_key(capsys, tmp_path, repo, line
 
 
 def test_scenario_geometry_missing_key_is_named(tmp_path):
-    from speer_launcher.flight_dynamics.config_files import load_scenario_geometry
-    from speer_launcher.flight_dynamics.plan import InputError
+    from speer_common.config_files import load_scenario_geometry
+    from speer_common.plan import InputError
 
     path = tmp_path / "pit.yaml"
     path.write_text("geometry:\n  lip_distance_m: 5\n  floor_depth_m: 40\n", encoding="utf-8")

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
+from speer_common.motor import load_motor
+from speer_common.plan import InputError
 from speer_launcher.flight_dynamics.envelope import max_depth
-from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import InputError
 from speer_launcher.flight_dynamics.solver import SolverConfig, solve_lip_depth
 
 D12 = load_motor("D12")

@@ -2,8 +2,8 @@
 
 import pytest
 
-from speer_launcher.flight_dynamics.motor import MotorFileError, load_motor, parse_eng
-from speer_launcher.flight_dynamics.plan import InputError
+from speer_common.motor import MotorFileError, load_motor, parse_eng
+from speer_common.plan import InputError
 
 GOOD = "; c\nX1 24 70 0-3 0.01 0.03 Acme\n0.1 5\n0.5 5\n0.6 0\n"
 
@@ -81,8 +81,8 @@ def test_config_dir_is_looked_up_when_used_not_at_import(tmp_path, monkeypatch):
     import shutil
     from pathlib import Path
 
-    from speer_launcher.flight_dynamics import config_files, motor
-    from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher, scenario_path
+    from speer_common import config_files, motor
+    from speer_common.config_files import load_bot, load_launcher, scenario_path
     from speer_launcher.flight_dynamics.solver import SolverConfig
 
     repo = Path(__file__).resolve().parent.parent

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from speer_launcher.common.backend import BackendRegistry
-from speer_launcher.common.errors import ParameterRangeError, UnknownBackendError
-from speer_launcher.common.health import HealthTracker, Level
-from speer_launcher.common.params import ParamSpec, validate
+from speer_common.backend import BackendRegistry
+from speer_common.errors import ParameterRangeError, UnknownBackendError
+from speer_common.health import HealthTracker, Level
+from speer_common.params import ParamSpec, validate
 
 HERE = Path(__file__).resolve().parent
 

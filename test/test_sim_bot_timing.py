@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 import yaml
 
-from speer_launcher.flight_dynamics.config_files import scenario_path
-from speer_sim import montecarlo as mc
-from speer_sim import scenario
-from speer_sim.bot_timing import BotTimingParams, LaunchDetection, detect_launch, ignition_after_exit_s
-from speer_sim.noise import NoiseModel
-from speer_sim.spring_launch import launch
+from speer_common.config_files import scenario_path
+from speer_sim.campaign import montecarlo as mc
+from speer_sim.dynamics.spring_launch import launch
+from speer_sim.world import scenario
+from speer_sim.world.bot_timing import BotTimingParams, LaunchDetection, detect_launch, ignition_after_exit_s
+from speer_sim.world.noise import NoiseModel
 
 THETA = math.radians(49.0)
 
@@ -121,8 +121,8 @@ def test_the_bot_clock_and_the_world_imu_see_one_in_tube_specific_force() -> Non
     """One model of the stroke's specific force (imu_model.in_tube_specific_force) for both: along
     the tube the accelerometer reads exactly the spring's push, across it the tube's support of
     gravity; the world's IMU truth mid-stroke is that force in body axes."""
-    from speer_sim.imu_model import ImuTruth, in_tube_specific_force, tube_axis
-    from speer_sim.rigid_body import quat_rotate
+    from speer_sim.dynamics.rigid_body import quat_rotate
+    from speer_sim.sensors.imu_model import ImuTruth, in_tube_specific_force, tube_axis
 
     g, az = 1.62, math.radians(30.0)
     push = np.array([[200.0, 100.0], [50.0, 0.0]])

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from speer_sim.flight import FlightConfig, fly
-from speer_sim.rigid_body import (
+from speer_sim.dynamics.flight import FlightConfig, fly
+from speer_sim.dynamics.rigid_body import (
     BodyState,
     attitude_advance,
     kinetic_energy,
@@ -19,10 +19,10 @@ from speer_sim.rigid_body import (
     quat_rotate,
     sphere_inertia,
 )
-from speer_sim.spin_transfer import body_rates, loading_attitude, thrust_direction_at_ignition
-from speer_sim.spring_launch import SpringParams, launch
-from speer_sim.terrain import Terrain, TerrainSpec
-from speer_sim.thrust import MotorFileError, d12, parse_eng
+from speer_sim.dynamics.spin_transfer import body_rates, loading_attitude, thrust_direction_at_ignition
+from speer_sim.dynamics.spring_launch import SpringParams, launch
+from speer_sim.dynamics.thrust import MotorFileError, d12, parse_eng
+from speer_sim.world.terrain import Terrain, TerrainSpec
 
 G = 1.62
 R_BOT = 0.04  # the test's own bot and wheels (the paper's), not the simulator's truth

@@ -11,18 +11,18 @@ import numpy as np
 import pytest
 import yaml
 
+from speer_common.config_files import scenario_path
+from speer_common.plan import BotParams, LauncherParams
 from speer_launcher.cli import main
 from speer_launcher.flight_dynamics import spring
-from speer_launcher.flight_dynamics.config_files import scenario_path
-from speer_launcher.flight_dynamics.plan import BotParams, LauncherParams
 from speer_launcher.flight_dynamics.solver import SolverConfig
-from speer_sim import montecarlo as mc
-from speer_sim import scenario
-from speer_sim.bot_timing import LaunchDetection
-from speer_sim.rigid_body import quat_conj, quat_mul, quat_rotate
-from speer_sim.spin_transfer import body_rates, launch_to_terrain
-from speer_sim.spring_launch import launch
-from speer_sim.world import SimWorld
+from speer_sim.campaign import montecarlo as mc
+from speer_sim.dynamics.rigid_body import quat_conj, quat_mul, quat_rotate
+from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
+from speer_sim.dynamics.spring_launch import launch
+from speer_sim.world import scenario
+from speer_sim.world.bot_timing import LaunchDetection
+from speer_sim.world.world import SimWorld
 
 
 def _quiet(n: int) -> mc.Draws:

@@ -10,18 +10,18 @@ import numpy as np
 import pytest
 import yaml
 
-from speer_launcher.flight_dynamics.config_files import scenario_path
-from speer_sim import scenario
-from speer_sim.actuators import Stepper, WheelServo
-from speer_sim.camera_render import CameraIntrinsics, render
-from speer_sim.faults import FaultConfig, FaultInjector
-from speer_sim.imu_model import G0, ImuModel, ImuSpec, ImuTruth
-from speer_sim.noise import NoiseError, NoiseModel
-from speer_sim.raycast import boresight, cast_one
-from speer_sim.rigid_body import quat_rotate
-from speer_sim.spring_launch import SpringParams, launch
-from speer_sim.thrust import d12
-from speer_sim.world import ActuatorEventError, SimWorld
+from speer_common.config_files import scenario_path
+from speer_sim.dynamics.rigid_body import quat_rotate
+from speer_sim.dynamics.spring_launch import SpringParams, launch
+from speer_sim.dynamics.thrust import d12
+from speer_sim.sensors.camera_render import CameraIntrinsics, render
+from speer_sim.sensors.imu_model import G0, ImuModel, ImuSpec, ImuTruth
+from speer_sim.sensors.raycast import boresight, cast_one
+from speer_sim.world import scenario
+from speer_sim.world.actuators import Stepper, WheelServo
+from speer_sim.world.faults import FaultConfig, FaultInjector
+from speer_sim.world.noise import NoiseError, NoiseModel
+from speer_sim.world.world import ActuatorEventError, SimWorld
 
 NAMES = ("paper_80m", "marius_hills", "mare_tranquillitatis", "test_pit_40m")
 
@@ -239,7 +239,7 @@ def test_the_sim_reads_the_config_tree_in_force_at_each_call(tmp_path: Path, mon
     """SPEER_CONFIG_DIR set after import still reaches scenarios, motors and the truth's hardware."""
     import shutil
 
-    from speer_launcher.common.paths import config_dir
+    from speer_common.paths import config_dir
 
     cfg = tmp_path / "config"
     shutil.copytree(config_dir(), cfg)

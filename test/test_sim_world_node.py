@@ -95,7 +95,7 @@ def test_sim_world_serves_ray_casts(ros_context: Any, executor: Any, make_node: 
 def test_sim_world_rejects_non_finite_events_and_counts_them(ros_context: Any) -> None:
     from speer_msgs.msg import ActuatorEvent
 
-    from speer_launcher.common.health import Level
+    from speer_common.health import Level
     from speer_sim.nodes.sim_world_node import SimWorldNode
 
     node = SimWorldNode(context=ros_context)

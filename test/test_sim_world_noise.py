@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from speer_sim import montecarlo as mc
-from speer_sim import scenario
-from speer_sim.bot_timing import LaunchDetection
-from speer_sim.world import SimWorld
+from speer_sim.campaign import montecarlo as mc
+from speer_sim.world import scenario
+from speer_sim.world.bot_timing import LaunchDetection
+from speer_sim.world.world import SimWorld
 
 SPEED_TOL_MPS = 0.005
 POINT_TOL_M = 0.005
@@ -103,7 +103,7 @@ def test_noise_is_on_by_default_and_only_noise_moves_the_world(nominal) -> None:
 def test_sim_world_node_noise_parameter(ros_context: Any) -> None:
     from rclpy.parameter import Parameter
 
-    from speer_launcher.common.errors import ParameterRangeError
+    from speer_common.errors import ParameterRangeError
     from speer_sim.nodes.sim_world_node import SimWorldNode
 
     node = SimWorldNode(context=ros_context)

@@ -7,9 +7,9 @@ import re
 import pytest
 from replay import replay
 
+from speer_common.motor import load_motor
+from speer_common.plan import BotParams, InputError, LauncherParams, LaunchSite, PitGeometry
 from speer_launcher.flight_dynamics import ballistics, coning, spring
-from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, PitGeometry
 from speer_launcher.flight_dynamics.solver import SolverConfig, solve, solve_lip_depth
 
 D12 = load_motor("D12")

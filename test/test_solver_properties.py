@@ -7,8 +7,8 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from replay import replay
 
-from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import BotParams, InputError, LaunchSite, LaunchSolution, PitGeometry
+from speer_common.motor import load_motor
+from speer_common.plan import BotParams, InputError, LaunchSite, LaunchSolution, PitGeometry
 from speer_launcher.flight_dynamics.solver import SolverConfig, solve, solve_lip_depth
 
 D12 = load_motor("D12")

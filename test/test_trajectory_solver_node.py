@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 from conftest import add_node
 
-from speer_launcher.common.errors import StartupError
+from speer_common.errors import StartupError
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -14,8 +14,8 @@ from collections.abc import Sequence
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "solve": ("speer_launcher.cli.solve", "solve a launch plan for one site"),
     "envelope": ("speer_launcher.cli.envelope", "deepest reachable floor for a motor"),
-    "montecarlo": ("speer_sim.cli_montecarlo", "plan-and-fly Monte Carlo on a scenario"),
-    "sim": ("speer_sim.cli_mission", "run a whole simulated mission and print its report"),
+    "montecarlo": ("speer_sim.campaign.cli_montecarlo", "plan-and-fly Monte Carlo on a scenario"),
+    "sim": ("speer_sim.campaign.cli_mission", "run a whole simulated mission and print its report"),
 }
 
 

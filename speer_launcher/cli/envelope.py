@@ -7,11 +7,11 @@ import json
 import math
 import sys
 
+from speer_common.config_files import load_bot, load_launcher
+from speer_common.motor import load_motor
+from speer_common.plan import InputError
 from speer_launcher.cli.solve import add_common, allow_negative_numbers, parse_angle
-from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
 from speer_launcher.flight_dynamics.envelope import max_depth
-from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import InputError
 from speer_launcher.flight_dynamics.solver import SolverConfig
 
 

@@ -17,14 +17,14 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from speer_launcher.flight_dynamics.config_files import (
+from speer_common.config_files import (
     load_bot,
     load_launcher,
     load_scenario_geometry,
     scenario_path,
 )
-from speer_launcher.flight_dynamics.motor import load_motor
-from speer_launcher.flight_dynamics.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
+from speer_common.motor import load_motor
+from speer_common.plan import InputError, LaunchSite, LaunchSolution, PitGeometry
 from speer_launcher.flight_dynamics.solver import (
     DEFAULT_PIT_WIDTH_M,
     MODELS,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from speer_launcher.flight_dynamics.plan import InputError
+from speer_common.plan import InputError
 
 
 def launch_speed(x_m: float, z_m: float, theta_rad: float, g: float) -> float:

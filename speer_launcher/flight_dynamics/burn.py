@@ -17,7 +17,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from speer_launcher.flight_dynamics.motor import Motor
+from speer_common.motor import Motor
 
 MAX_STEP_S = 1.0e-3
 MAX_SCALE = 12.0  # "impulse needed" is modelled up to this many times the motor's curve

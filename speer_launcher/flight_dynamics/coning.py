@@ -24,7 +24,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from speer_launcher.flight_dynamics.motor import Motor
+from speer_common.motor import Motor
 
 
 def axis_vectors(beta_rad: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

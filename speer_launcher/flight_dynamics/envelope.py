@@ -12,10 +12,8 @@ from dataclasses import dataclass
 
 from scipy.optimize import brentq, minimize_scalar
 
-from speer_launcher.flight_dynamics import ballistics
-from speer_launcher.flight_dynamics import solver as _solver
-from speer_launcher.flight_dynamics.motor import Motor
-from speer_launcher.flight_dynamics.plan import (
+from speer_common.motor import Motor
+from speer_common.plan import (
     BotParams,
     InputError,
     LauncherParams,
@@ -23,6 +21,8 @@ from speer_launcher.flight_dynamics.plan import (
     PitGeometry,
     require_finite,
 )
+from speer_launcher.flight_dynamics import ballistics
+from speer_launcher.flight_dynamics import solver as _solver
 
 MAX_SEARCH_DEPTH_M = 5000.0
 

@@ -41,10 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
-from speer_launcher.flight_dynamics import ballistics, coning, spring
-from speer_launcher.flight_dynamics.burn import BurnTables, burn_tables
-from speer_launcher.flight_dynamics.motor import Motor, default_motor_dir, read_eng
-from speer_launcher.flight_dynamics.plan import (
+from speer_common.motor import Motor, default_motor_dir, read_eng
+from speer_common.plan import (
     BotParams,
     InputError,
     LauncherParams,
@@ -53,6 +51,8 @@ from speer_launcher.flight_dynamics.plan import (
     PitGeometry,
     require_finite,
 )
+from speer_launcher.flight_dynamics import ballistics, coning, spring
+from speer_launcher.flight_dynamics.burn import BurnTables, burn_tables
 
 MODELS = ("finite", "impulsive", "paper")
 DEFAULT_PIT_WIDTH_M = 65.0  # far wall this far past the lip when none is given (Marius Hills hole, Haruyama 2009)

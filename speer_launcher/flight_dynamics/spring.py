@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams
+from speer_common.plan import BotParams, InputError, LauncherParams
 
 
 def _lifted_mass(bot: BotParams, launcher: LauncherParams) -> float:

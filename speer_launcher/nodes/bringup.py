@@ -1,6 +1,6 @@
 """`bringup`: composed bringup. Placeholder until the end-to-end-mission issue delivers it."""
 
-from speer_launcher.common.node_main import not_built
+from speer_common.node_main import not_built
 
 
 def main() -> int:

@@ -1,6 +1,6 @@
 """`ground_link_node`: ground link. Placeholder until the bot issue delivers it."""
 
-from speer_launcher.common.node_main import not_built
+from speer_common.node_main import not_built
 
 
 def main() -> int:

@@ -1,6 +1,6 @@
 """`preload_node`: preload node. Placeholder until the actuation issue delivers it."""
 
-from speer_launcher.common.node_main import not_built
+from speer_common.node_main import not_built
 
 
 def main() -> int:

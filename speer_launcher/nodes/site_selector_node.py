@@ -1,6 +1,6 @@
 """`site_selector_node`: site selector. Placeholder until the sensing issue delivers it."""
 
-from speer_launcher.common.node_main import not_built
+from speer_common.node_main import not_built
 
 
 def main() -> int:

@@ -22,14 +22,14 @@ from speer_msgs.msg import LandingSite
 from speer_msgs.msg import LaunchSolution as LaunchSolutionMsg
 from speer_msgs.srv import SolveLaunch
 
-from speer_launcher.common.diagnostics import DiagnosticsPublisher
-from speer_launcher.common.errors import StartupError
-from speer_launcher.common.node_main import run_node
-from speer_launcher.common.params import ParamSpec, declare
-from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher, load_scenario_geometry, scenario_path
-from speer_launcher.flight_dynamics.motor import Motor, load_motor
-from speer_launcher.flight_dynamics.plan import (
+from speer_common.config_files import load_bot, load_launcher, load_scenario_geometry, scenario_path
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import StartupError
+from speer_common.motor import Motor, load_motor
+from speer_common.node_main import run_node
+from speer_common.params import ParamSpec, declare
+from speer_common.paths import config_dir
+from speer_common.plan import (
     BotParams,
     InputError,
     LauncherParams,

@@ -26,12 +26,12 @@ from typing import Any
 import numpy as np
 from rclpy.node import Node
 
-from speer_launcher.common.diagnostics import DiagnosticsPublisher
-from speer_launcher.common.errors import StartupError
-from speer_launcher.common.health import Level
-from speer_launcher.common.params import ParamSpec, declare
-from speer_sim import scenario
-from speer_sim.world import SimWorld
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import StartupError
+from speer_common.health import Level
+from speer_common.params import ParamSpec, declare
+from speer_sim.world import scenario
+from speer_sim.world.world import SimWorld
 
 RAY_CAST_DEFAULT_MAX_M = 500.0
 TERRAIN_FRAME = "terrain"  # the world's truth frame (see the module docstring)
@@ -171,6 +171,6 @@ class SimWorldNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    from speer_launcher.common.node_main import run_node
+    from speer_common.node_main import run_node
 
     return run_node(SimWorldNode, args)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from speer_launcher.flight_dynamics.plan import LaunchSolution
+from speer_common.plan import LaunchSolution
 
 RULE = "impulsive plan (solver model=impulsive, whole turns), burn centred on predicted contact"
 

@@ -1,7 +1,7 @@
 """A solid motor's thrust curve sampled for integration, with propellant mass flow.
 
 The RASP `.eng` file is data, not a formula: it is read by the launcher's strict parser
-(speer_launcher.flight_dynamics.motor), and this module integrates thrust and mass with its own code.
+(speer_common.motor), and this module integrates thrust and mass with its own code.
 Mass flow follows the usual RASP convention: propellant is consumed in proportion to the impulse
 delivered so far.
 """
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics import motor as _motor
-from speer_launcher.flight_dynamics.motor import Motor, MotorFileError
+from speer_common import motor as _motor
+from speer_common.motor import Motor, MotorFileError
+from speer_common.paths import config_dir
 
 FloatArray = NDArray[np.float64]
 __all__ = ["MotorFileError", "ThrustCurve", "d12", "from_motor", "parse_eng"]

@@ -12,8 +12,8 @@ from typing import Any, TypeVar
 
 import yaml
 
-from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, PitGeometry
+from speer_common.paths import config_dir
+from speer_common.plan import BotParams, InputError, LauncherParams, PitGeometry
 
 T = TypeVar("T")
 _config_dir = config_dir  # scenario_path's parameter shadows the name

@@ -11,7 +11,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from speer_launcher.common.errors import ParameterRangeError
+from speer_common.errors import ParameterRangeError
 
 ParamValue = bool | int | float | str | list[float] | list[int] | list[str]
 

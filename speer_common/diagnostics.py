@@ -6,7 +6,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from speer_launcher.common.health import HealthTracker
+from speer_common.health import HealthTracker
 
 
 class DiagnosticsPublisher:

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from speer_sim.montecarlo import LANDED_MPS, MonteCarloResult
+from speer_sim.campaign.montecarlo import LANDED_MPS, MonteCarloResult
 
 
 def plot(result: MonteCarloResult, path: str | Path, target_xy: tuple[float, float]) -> Path:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-_SOURCE_CONFIG = Path(__file__).resolve().parents[2] / "config"
+_SOURCE_CONFIG = Path(__file__).resolve().parents[1] / "config"
 
 
 def config_dir() -> Path:

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.rigid_body import BodyState, quat_exp, rk4_step
-from speer_sim.terrain import Terrain
-from speer_sim.thrust import ThrustCurve
+from speer_sim.dynamics.rigid_body import BodyState, quat_exp, rk4_step
+from speer_sim.dynamics.thrust import ThrustCurve
+from speer_sim.world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]

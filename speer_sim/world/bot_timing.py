@@ -32,10 +32,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.imu_model import G0, ImuModel, ImuSpec, in_tube_specific_force
-from speer_sim.noise import NoiseModel
-from speer_sim.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
-from speer_sim.spring_launch import LaunchResult
+from speer_sim.dynamics.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
+from speer_sim.dynamics.spring_launch import LaunchResult
+from speer_sim.sensors.imu_model import G0, ImuModel, ImuSpec, in_tube_specific_force
+from speer_sim.world.noise import NoiseModel
 
 FloatArray = NDArray[np.float64]
 ODR_CODES_HZ = (12.5, 26.0, 52.0, 104.0, 208.0, 416.0, 833.0, 1660.0, 3330.0, 6660.0)  # CTRL1_XL

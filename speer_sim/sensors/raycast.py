@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.terrain import Terrain
+from speer_sim.world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from enum import Enum
 from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
 
-from speer_launcher.common.errors import UnknownBackendError
+from speer_common.errors import UnknownBackendError
 
 
 class BackendState(Enum):

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.rigid_body import quat_from_matrix
+from speer_sim.dynamics.rigid_body import quat_from_matrix
 
 FloatArray = NDArray[np.float64]
 

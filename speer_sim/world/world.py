@@ -17,14 +17,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim import scenario
-from speer_sim.flight import FlightConfig, FlightResult, fly
-from speer_sim.imu_model import ImuTruth
-from speer_sim.raycast import boresight, cast_one
-from speer_sim.rigid_body import BodyState, quat_exp, quat_mul
-from speer_sim.spin_transfer import body_rates, launch_to_terrain
-from speer_sim.spring_launch import launch
-from speer_sim.truth import Truth
+from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
+from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul
+from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
+from speer_sim.dynamics.spring_launch import launch
+from speer_sim.sensors.imu_model import ImuTruth
+from speer_sim.sensors.raycast import boresight, cast_one
+from speer_sim.world import scenario
+from speer_sim.world.truth import Truth
 
 FloatArray = NDArray[np.float64]
 
@@ -221,7 +221,7 @@ class SimWorld:
         if self._imu is None or self.release_t is None:
             b = self.bot(t_now)
             up = np.array([0.0, 0.0, self.sc.gravity_mps2])
-            from speer_sim.rigid_body import quat_conj, quat_rotate
+            from speer_sim.dynamics.rigid_body import quat_conj, quat_rotate
 
             return quat_rotate(quat_conj(b.q[None, :]), up[None, :])[0], b.w_b
         f, w = self._imu.sample(np.array([t_now - self.release_t]))

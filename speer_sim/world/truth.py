@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
-from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams
-from speer_sim.spring_launch import SpringParams
+from speer_common.config_files import load_bot, load_launcher
+from speer_common.paths import config_dir
+from speer_common.plan import BotParams, InputError, LauncherParams
+from speer_sim.dynamics.spring_launch import SpringParams
 
 FloatArray = NDArray[np.float64]
 

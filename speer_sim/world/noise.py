@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from speer_sim.truth import finite_float, short_repr
+from speer_sim.world.truth import finite_float, short_repr
 
 FLOORS: dict[str, float] = {
     "spring_efficiency_rel": 0.03,

@@ -23,19 +23,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics.config_files import load_bot, load_launcher
-from speer_launcher.flight_dynamics.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
+from speer_common.config_files import load_bot, load_launcher
+from speer_common.paths import config_dir
+from speer_common.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
-from speer_sim import baseline, scenario
-from speer_sim.bot_timing import BotTimingParams, IgnitionCorrection, detect_launch, ignition_after_exit_s
-from speer_sim.flight import FlightConfig, FlightResult, fly
-from speer_sim.imu_model import G0
-from speer_sim.raycast import cast
-from speer_sim.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
-from speer_sim.spin_transfer import body_rates, launch_to_terrain, loading_attitude
-from speer_sim.spring_launch import launch
-from speer_sim.truth import Truth
+from speer_sim.campaign import baseline
+from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
+from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
+from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain, loading_attitude
+from speer_sim.dynamics.spring_launch import launch
+from speer_sim.sensors.imu_model import G0
+from speer_sim.sensors.raycast import cast
+from speer_sim.world import scenario
+from speer_sim.world.bot_timing import BotTimingParams, IgnitionCorrection, detect_launch, ignition_after_exit_s
+from speer_sim.world.truth import Truth
 
 FloatArray = NDArray[np.float64]
 LANDED_MPS = 2.0

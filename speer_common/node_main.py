@@ -6,7 +6,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from speer_launcher.common.errors import StartupError
+from speer_common.errors import StartupError
 
 
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:

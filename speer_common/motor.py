@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics.plan import InputError
+from speer_common.paths import config_dir
+from speer_common.plan import InputError
 
 
 def default_motor_dir() -> Path:

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.noise import NoiseModel
-from speer_sim.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
-from speer_sim.thrust import ThrustCurve
+from speer_sim.dynamics.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
+from speer_sim.dynamics.thrust import ThrustCurve
+from speer_sim.world.noise import NoiseModel
 
 FloatArray = NDArray[np.float64]
 G0 = 9.80665

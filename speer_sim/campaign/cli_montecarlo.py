@@ -14,9 +14,10 @@ import sys
 from dataclasses import fields
 from typing import Any
 
+from speer_common.plan import InputError, LauncherParams, require_finite
 from speer_launcher.cli.solve import add_solver_options, solver_config_from_args
-from speer_launcher.flight_dynamics.plan import InputError, LauncherParams, require_finite
-from speer_sim import montecarlo, scenario
+from speer_sim.campaign import montecarlo
+from speer_sim.world import scenario
 
 LAUNCHER_KEYS = tuple(f.name for f in fields(LauncherParams))
 
@@ -125,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     summ["launcher_overrides"] = overrides
     summ["solver"] = {"stop_height_m": solver.stop_height_m, "max_touchdown_speed_mps": solver.max_touchdown_speed_mps}
     if args.plot:
-        from speer_sim import plots
+        from speer_sim.campaign import plots
 
         sc = scenario.load(args.scenario)
         summ["plot"] = str(plots.plot(res, args.plot, sc.target_xy))

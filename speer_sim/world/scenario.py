@@ -16,17 +16,17 @@ from typing import Any
 import numpy as np
 import yaml
 
-from speer_launcher.common.paths import config_dir
-from speer_launcher.flight_dynamics import motor as _motor
-from speer_launcher.flight_dynamics.config_files import scenario_path
-from speer_launcher.flight_dynamics.motor import Motor
-from speer_launcher.flight_dynamics.plan import InputError, PitGeometry
-from speer_sim.bot_timing import BotTimingError, BotTimingParams
-from speer_sim.noise import NoiseError, NoiseModel
-from speer_sim.terrain import Terrain, TerrainSpec
-from speer_sim.thrust import ThrustCurve, from_motor
-from speer_sim.truth import Truth, TruthError, finite_float, short_repr
-from speer_sim.truth import from_mapping as truth_from_mapping
+from speer_common import motor as _motor
+from speer_common.config_files import scenario_path
+from speer_common.motor import Motor
+from speer_common.paths import config_dir
+from speer_common.plan import InputError, PitGeometry
+from speer_sim.dynamics.thrust import ThrustCurve, from_motor
+from speer_sim.world.bot_timing import BotTimingError, BotTimingParams
+from speer_sim.world.noise import NoiseError, NoiseModel
+from speer_sim.world.terrain import Terrain, TerrainSpec
+from speer_sim.world.truth import Truth, TruthError, finite_float, short_repr
+from speer_sim.world.truth import from_mapping as truth_from_mapping
 
 GEOMETRY_FIELDS = ("lip_distance_m", "floor_depth_m", "far_wall_distance_m", "lip_height_m", "overhang_m")
 

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.raycast import cast
-from speer_sim.terrain import Terrain
+from speer_sim.sensors.raycast import cast
+from speer_sim.world.terrain import Terrain
 
 FloatArray = NDArray[np.float64]
 

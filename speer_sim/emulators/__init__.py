@@ -1,0 +1,1 @@
+"""Byte-exact device emulators (serial devices on pseudo-terminals) for the real drivers."""

@@ -1,0 +1,1 @@
+"""Sensor truth for the sim backends: ray casts, the rendered camera and the IMU model."""

@@ -1,0 +1,1 @@
+"""The simulated world: scenario, terrain, ground truth, actuator models, faults and noise."""
