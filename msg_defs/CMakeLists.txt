@@ -20,6 +20,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BotFlightState.msg"
   "msg/BotTelemetry.msg"
   "msg/ActuatorEvent.msg"
+  "msg/ImuSamples.msg"
+  "msg/LaunchTruth.msg"
   "srv/SelectSite.srv"
   "srv/SolveLaunch.srv"
   "srv/UploadPlan.srv"

@@ -4,7 +4,13 @@ Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Publishes `/clock`
 (rosgraph_msgs/Clock, sim time advancing `time_scale` x faster than wall time), `sim/bot_pose`
 (geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist` (geometry_msgs/TwistStamped: linear in the
 terrain frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed),
-`sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
+`sim/imu_truth` (sensor_msgs/Imu, body frame, no noise, the state at the tick),
+`sim/imu_samples` (speer_msgs/ImuSamples: every true IMU sample t = k / imu_odr_hz of the tick,
+body frame "bot", noise-free, for the bot's sim IMU backend, which adds the LSM6DSOX model of
+speer_sim/sensors/imu_model.py; in the wheels, in the stroke, in flight and landed),
+`sim/launch_truth` (speer_msgs/LaunchTruth, latched (transient local, depth 1): release and
+separation stamps, exit velocity in the launch frame, body rate at separation; re-published with the
+ignition and with the touchdown filled in) and
 `sim/range_truth` (sensor_msgs/Range along the launcher boresight). Serves `sim/ray_cast`
 (speer_msgs/RayCast: any ray into the terrain, for sensor backends). Sim backends add their own noise.
 Frames: "terrain" is the scenario's frame (origin at the tube exit, z up; terrain, target and ray
@@ -47,6 +53,9 @@ PARAMS = (
     ),
     ParamSpec("tick_hz", 100.0, "sim steps per wall second (Hz)", min_value=1.0, max_value=2000.0),
     ParamSpec("time_scale", 1.0, "sim seconds per wall second", min_value=0.01, max_value=100.0),
+    ParamSpec(
+        "imu_odr_hz", 1660.0, "sample rate of sim/imu_samples (Hz)", min_value=12.5, max_value=6660.0, read_only=True
+    ),
 )
 
 
@@ -54,9 +63,10 @@ class SimWorldNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("sim_world", **kwargs)
         from geometry_msgs.msg import PoseStamped, TwistStamped
+        from rclpy.qos import DurabilityPolicy, QoSProfile
         from rosgraph_msgs.msg import Clock
         from sensor_msgs.msg import Imu, Range
-        from speer_msgs.msg import ActuatorEvent
+        from speer_msgs.msg import ActuatorEvent, ImuSamples, LaunchTruth
         from speer_msgs.srv import RayCast
         from std_msgs.msg import String
 
@@ -76,6 +86,12 @@ class SimWorldNode(Node):
         self.phase_pub = self.create_publisher(String, "sim/bot_phase", 10)
         self.imu_pub = self.create_publisher(Imu, "sim/imu_truth", 10)
         self.range_pub = self.create_publisher(Range, "sim/range_truth", 10)
+        self.imu_samples_pub = self.create_publisher(ImuSamples, "sim/imu_samples", 50)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.launch_truth_pub = self.create_publisher(LaunchTruth, "sim/launch_truth", latched)
+        self._ImuSamples, self._LaunchTruth = ImuSamples, LaunchTruth
+        self._imu_k = 0  # next IMU sample index to publish (t = k / imu_odr_hz)
+        self._launch_stage: tuple[int, bool, bool, bool] | None = None  # last published (count, sep, ign, land)
         self.create_subscription(ActuatorEvent, "sim/actuator_events", self.on_event, 10)
         self.create_service(RayCast, "sim/ray_cast", self.on_ray_cast)
         self._msgs = (Clock, PoseStamped, TwistStamped, String, Imu, Range)
@@ -168,6 +184,79 @@ class SimWorldNode(Node):
         rng_m = self.world.range_truth()
         r.range = float(rng_m) if math.isfinite(rng_m) else math.inf
         self.range_pub.publish(r)
+        self._publish_imu_samples(c.clock)
+        self._publish_launch_truth()
+
+    def _publish_imu_samples(self, stamp: Any) -> None:
+        """Every IMU sample time k / ODR up to the present sim time, in one message."""
+        odr = float(self.params["imu_odr_hz"])
+        k_end = math.floor(self.sim_time_s * odr + 1e-9)
+        if k_end < self._imu_k:
+            return
+        k = np.arange(self._imu_k, k_end + 1)
+        t = k / odr
+        f, w = self.world.imu_samples(t)
+        m = self._ImuSamples()
+        m.header.stamp = _stamp(float(t[0]))
+        m.header.frame_id = "bot"
+        m.first_index = int(k[0])
+        m.period_s = 1.0 / odr
+        m.t_s = t.tolist()
+        m.ax, m.ay, m.az = f[:, 0].tolist(), f[:, 1].tolist(), f[:, 2].tolist()
+        m.gx, m.gy, m.gz = w[:, 0].tolist(), w[:, 1].tolist(), w[:, 2].tolist()
+        self.imu_samples_pub.publish(m)
+        self._imu_k = int(k_end) + 1
+
+    def _publish_launch_truth(self) -> None:
+        """Latched launch truth: once the bot has left the tube, again at ignition and at touchdown."""
+        rec = self.world.record
+        now = self.sim_time_s
+        if rec is None or now < rec.separation_s:
+            return
+        ignited = rec.ignition_s is not None and now >= rec.ignition_s
+        landed = rec.touchdown_s is not None and now >= rec.touchdown_s
+        stage = (rec.launch_count, True, ignited, landed)
+        if stage == self._launch_stage:
+            return
+        self._launch_stage = stage
+        m = self._LaunchTruth()
+        m.header.stamp = _stamp(rec.separation_s)
+        m.header.frame_id = "launch"
+        m.launch_count = rec.launch_count
+        m.release_stamp = _stamp(rec.release_s)
+        m.separation_stamp = m.header.stamp
+        m.stroke_time_s = rec.separation_s - rec.release_s
+        m.compression_m = rec.compression_m
+        m.launch_angle_rad = rec.launch_angle_rad
+        v = rec.exit_velocity_launch_mps
+        m.exit_velocity_mps.x, m.exit_velocity_mps.y, m.exit_velocity_mps.z = (float(x) for x in v)
+        m.exit_speed_mps = float(np.linalg.norm(v))
+        m.body_rate_radps.x, m.body_rate_radps.y, m.body_rate_radps.z = (float(x) for x in rec.body_rate_radps)
+        q = rec.exit_attitude_launch
+        m.exit_attitude.w, m.exit_attitude.x, m.exit_attitude.y, m.exit_attitude.z = (float(x) for x in q)
+        m.spring_efficiency = rec.spring_efficiency
+        if ignited and rec.ignition_s is not None:
+            m.ignited = True
+            m.ignition_stamp = _stamp(rec.ignition_s)
+            m.ignition_time_s = rec.ignition_s - rec.separation_s
+        if landed and rec.touchdown_s is not None and rec.touchdown_p is not None and rec.touchdown_v is not None:
+            m.landed = True
+            m.touchdown_stamp = _stamp(rec.touchdown_s)
+            m.touchdown_position_m.x, m.touchdown_position_m.y, m.touchdown_position_m.z = (
+                float(x) for x in rec.touchdown_p
+            )
+            tv = rec.touchdown_v
+            m.touchdown_velocity_mps.x, m.touchdown_velocity_mps.y, m.touchdown_velocity_mps.z = (float(x) for x in tv)
+            m.touchdown_speed_mps = float(np.linalg.norm(tv))
+        self.launch_truth_pub.publish(m)
+
+
+def _stamp(t_s: float) -> Any:
+    """builtin_interfaces/Time of a sim time (s), rounded to the nanosecond."""
+    from builtin_interfaces.msg import Time
+
+    ns = round(t_s * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def main(args: list[str] | None = None) -> int:

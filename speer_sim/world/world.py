@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
-from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul
+from speer_sim.dynamics.rigid_body import BodyState, quat_conj, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
 from speer_sim.dynamics.spring_launch import launch
 from speer_sim.sensors.imu_model import ImuTruth
@@ -43,6 +43,26 @@ def _finite(event: str, values: FloatArray | tuple[float, ...]) -> None:
 
 
 @dataclass
+class LaunchRecord:
+    """Truth of one launch (sim_world's latched sim/launch_truth). Times are sim time; vectors in
+    the launch frame unless named terrain."""
+
+    launch_count: int
+    release_s: float
+    separation_s: float
+    compression_m: float
+    launch_angle_rad: float
+    exit_velocity_launch_mps: FloatArray  # (3,)
+    body_rate_radps: FloatArray  # (3,) body axes
+    exit_attitude_launch: FloatArray  # (4,) body -> launch frame, scalar first
+    spring_efficiency: float
+    ignition_s: float | None = None  # sim time the motor ignited
+    touchdown_s: float | None = None  # sim time of first terrain contact
+    touchdown_p: FloatArray | None = None  # (3,) terrain frame
+    touchdown_v: FloatArray | None = None  # (3,) terrain frame
+
+
+@dataclass
 class BotTruth:
     t_s: float
     phase: str  # loaded | flying | landed
@@ -63,9 +83,18 @@ class SimWorld:
         self.lp = self.truth.launcher
         self.rng = np.random.default_rng(seed)
         self.saturated_wheel_commands = 0
+        self.launch_count = 0
         self.reset()
 
     def reset(self) -> None:
+        """A new bot in the launcher: its stroke's efficiency and its wheel slips are drawn now
+        (noise on), so the gyro shows the slipping spin while it is still in the wheels."""
+        nz = self.sc.noise
+        self._eta = self.lp.spring_efficiency
+        if self.noise:
+            self._eta *= 1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel)
+        self._slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2) if self.noise else np.zeros(2)
+        self.record: LaunchRecord | None = None
         self.elevation_rad = math.radians(45.0)
         self.compression_m = 0.0
         self.wheels = (0.0, 0.0)
@@ -123,10 +152,7 @@ class SimWorld:
         leaves the tube."""
         if self.release_t is not None:
             return
-        nz = self.sc.noise
-        eta = self.lp.spring_efficiency
-        if self.noise:
-            eta *= 1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel)
+        eta = self._eta
         st = launch(
             self.truth.spring(),
             np.array([self.compression_m]),
@@ -136,9 +162,7 @@ class SimWorld:
             self.sc.gravity_mps2,
             record_pulse=True,
         )
-        slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2) if self.noise else np.zeros(2)
-        r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
-        w_b = body_rates(self.wheels[0], self.wheels[1], slips[0], slips[1], r_bot, r_wheel)
+        w_b = self._wheel_body_rate()[None, :]
         th, az = self.elevation_rad, self.sc.launcher_pose.azimuth_rad
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
@@ -148,6 +172,19 @@ class SimWorld:
         v = v0 * np.array([[math.cos(th) * math.cos(az), math.cos(th) * math.sin(az), math.sin(th)]])
         self._state0 = BodyState(np.zeros((1, 3)), v, q0, w_b, np.full(1, self.truth.bot.mass_kg))
         self._pulse = (st.pulse_t_s, st.pulse_accel_mps2[0])
+        self.launch_count += 1
+        v_launch = v0 * np.array([math.cos(th), 0.0, math.sin(th)])
+        self.record = LaunchRecord(
+            self.launch_count,
+            t_now,
+            self.release_t,
+            self.compression_m,
+            th,
+            v_launch,
+            w_b[0].copy(),
+            self.q_load.copy(),
+            float(eta),
+        )
         self._fly(None)
 
     def ignite(self, t_now: float) -> None:
@@ -155,6 +192,8 @@ class SimWorld:
             return
         self.ignite_t = t_now
         self._fly(t_now - self.release_t)
+        if self.record is not None:
+            self.record.ignition_s = t_now
 
     def _fly(self, ignition_s: float | None) -> None:
         assert self._state0 is not None
@@ -171,6 +210,10 @@ class SimWorld:
         )
         assert self._flight.trajectory is not None
         self._run = self._flight.trajectory.run(0)
+        if self.record is not None and self.release_t is not None and bool(self._flight.touched[0]):
+            self.record.touchdown_s = self.release_t + float(self._flight.t_s[0])
+            self.record.touchdown_p = self._flight.p[0].copy()
+            self.record.touchdown_v = self._flight.v[0].copy()
         self._imu = ImuTruth(
             self._state0.q[0],
             self._state0.w_b[0],
@@ -187,6 +230,11 @@ class SimWorld:
             self.sc.launcher_pose.azimuth_rad,
         )
 
+    def _wheel_body_rate(self) -> FloatArray:
+        """Body rate (3,) the wheels give the bot now, with this bot's slips."""
+        r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
+        return body_rates(self.wheels[0], self.wheels[1], self._slips[0], self._slips[1], r_bot, r_wheel)[0]
+
     def _q_load_terrain(self) -> FloatArray:
         """The loading attitude (a launch-frame command) in the terrain frame."""
         return quat_mul(launch_to_terrain(self.sc.launcher_pose.azimuth_rad)[None, :], self.q_load[None, :])[0]
@@ -196,7 +244,7 @@ class SimWorld:
         if self.release_t is None or self._flight is None or self._state0 is None:
             # in the wheels, latch closed: the loader's attitude (the spin phase before the latch
             # opens is not modelled: the launcher times the latch to it)
-            w = body_rates(self.wheels[0], self.wheels[1], 0.0, 0.0, self.truth.bot.radius_m, self.lp.wheel_radius_m)[0]
+            w = self._wheel_body_rate()
             return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), self._q_load_terrain(), w)
         if t_now < self.release_t:  # in the stroke (or before it): spinning up to the exit attitude
             s0 = self._state0
@@ -218,14 +266,18 @@ class SimWorld:
         return BotTruth(t_now, "flying", p, v, q, self._state0.w_b[0].copy())
 
     def imu(self, t_now: float) -> tuple[FloatArray, FloatArray]:
-        if self._imu is None or self.release_t is None:
-            b = self.bot(t_now)
-            up = np.array([0.0, 0.0, self.sc.gravity_mps2])
-            from speer_sim.dynamics.rigid_body import quat_conj, quat_rotate
-
-            return quat_rotate(quat_conj(b.q[None, :]), up[None, :])[0], b.w_b
-        f, w = self._imu.sample(np.array([t_now - self.release_t]))
+        f, w = self.imu_samples(np.array([t_now]))
         return f[0], w[0]
+
+    def imu_samples(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """True specific force and body rate (N, 3), body axes, at sim times t (N,)."""
+        t = np.asarray(t, dtype=float)
+        if self._imu is None or self.release_t is None:
+            b = self.bot(float(t[0]) if t.size else 0.0)
+            up = np.array([0.0, 0.0, self.sc.gravity_mps2])
+            f = quat_rotate(quat_conj(b.q[None, :]), up[None, :])[0]
+            return np.tile(f, (t.size, 1)), np.tile(b.w_b, (t.size, 1))
+        return self._imu.sample(t - self.release_t)
 
     def cast(self, origin: FloatArray, direction: FloatArray, max_range_m: float) -> float:
         """Range along a unit ray to the terrain (inf when nothing is hit within max_range_m)."""
