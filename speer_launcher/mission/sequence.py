@@ -1,0 +1,324 @@
+"""The launch sequence: the concept of operations as ordered steps with timeouts, checks and aborts.
+
+select_site -> measure_range -> solve (commit) -> upload_plan -> aim -> preload -> calibrate_gyro ->
+spin_up -> arm -> release -> measure_exit_speed -> uplink_trim -> track -> outcome.
+
+Why a pure core: the abort rules are the safety case of the launcher, so they are tested against
+fakes that fail at every step, without ROS. Rules:
+- Every step has a timeout (config/sequencer.yaml) and a check; a failure or timeout aborts.
+- Before release an abort makes the hardware safe: wheels stopped, spring detensioned under
+  control, bot disarmed, latch closed. A plan the solver refuses is `refused` before anything moved.
+- Release needs fresh, consistent data: the range reading and the plan must be younger than
+  `max_data_age_s`, and the range must agree with the site's range within tolerance.
+- After release nothing can be undone: an invalid exit-speed reading or a refused trim means the
+  bot flies its uplinked plan (open loop), recorded, not an abort; the wheels are stopped and the
+  latch closed; the bot is never disarmed in flight (that would guarantee a crash).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from speer_launcher.mission.ports import (
+    ExitSpeedReading,
+    MissionPorts,
+    OperatorAbortError,
+    Plan,
+    RangeReading,
+    Site,
+    StepError,
+    TrackResult,
+    TrimResult,
+)
+
+STEPS = (
+    "select_site",
+    "measure_range",
+    "solve",
+    "upload_plan",
+    "aim",
+    "preload",
+    "calibrate_gyro",
+    "spin_up",
+    "arm",
+    "release",
+    "measure_exit_speed",
+    "uplink_trim",
+    "track",
+)
+OUTCOMES = ("landed", "hard_landing", "aborted", "refused")
+
+DEFAULT_TIMEOUTS_S = {
+    "select_site": 10.0,
+    "measure_range": 10.0,
+    "solve": 5.0,
+    "upload_plan": 5.0,
+    "aim": 10.0,
+    "preload": 60.0,
+    "calibrate_gyro": 10.0,
+    "spin_up": 30.0,
+    "arm": 5.0,
+    "release": 5.0,
+    "measure_exit_speed": 2.0,
+    "uplink_trim": 3.0,
+    "track": 40.0,
+}
+
+
+@dataclass(frozen=True)
+class SequencerConfig:
+    """Timeouts (s, node clock) and the checks' tolerances."""
+
+    timeouts_s: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_TIMEOUTS_S))
+    max_data_age_s: float = 120.0  # range reading and plan older than this are stale at release
+    range_tolerance_m: float = 0.5  # measured range vs the selector's site range
+    max_range_stddev_m: float = 0.3
+    min_range_count: int = 5
+    elevation_tolerance_rad: float = math.radians(0.5)
+    compression_tolerance_m: float = 0.0005
+    wheel_tolerance_frac: float = 0.01
+
+    def __post_init__(self) -> None:
+        unknown = set(self.timeouts_s) - set(STEPS)
+        if unknown:
+            raise ValueError(f"sequencer timeouts for unknown steps {sorted(unknown)}; steps: {', '.join(STEPS)}")
+        for name, value in self.timeouts_s.items():
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f"sequencer timeout for {name} must be a positive number of seconds, got {value!r}")
+
+
+@dataclass
+class StepRecord:
+    name: str
+    status: str  # "ok", "failed", "skipped", "open_loop" (a post-release degradation)
+    started_s: float
+    duration_s: float
+    detail: str
+
+
+@dataclass
+class MissionResult:
+    outcome: str  # one of OUTCOMES (the sequencer's view; the sim report refines with truth)
+    failed_step: str
+    reason: str
+    steps: list[StepRecord]
+    safing: list[str]
+    released: bool
+    site: Site | None = None
+    reading: RangeReading | None = None
+    plan: Plan | None = None
+    exit_speed: ExitSpeedReading | None = None
+    trim: TrimResult | None = None
+    track: TrackResult | None = None
+    release_time_s: float = math.nan
+
+    @property
+    def success(self) -> bool:
+        return self.outcome == "landed"
+
+
+class Sequencer:
+    """Runs one launch against `ports`. `now` is the node clock (s); `on_step(name, index, detail)`
+    reports progress (the action's feedback); `cancelled()` is the operator abort."""
+
+    def __init__(
+        self,
+        ports: MissionPorts,
+        config: SequencerConfig,
+        now: Callable[[], float],
+        on_step: Callable[[str, int, str], None] | None = None,
+        cancelled: Callable[[], bool] | None = None,
+    ) -> None:
+        self.ports, self.config, self.now = ports, config, now
+        self.on_step = on_step or (lambda name, index, detail: None)
+        self.cancelled = cancelled or (lambda: False)
+
+    def run(self, exclude_site_ids: list[int] | None = None, dry_run: bool = False) -> MissionResult:
+        """Walk every step; the first failure aborts to safe. dry_run stops before arming and unloads."""
+        res = MissionResult("aborted", "", "", [], [], released=False)
+        p = self.ports
+        try:
+            res.site = self._step(res, "select_site", lambda t: p.select_site(list(exclude_site_ids or []), t),
+                                  lambda s: f"site {s.site_id} at x={s.x_m:.2f} z={s.z_m:.2f} m, score {s.score:.2f}"
+                                  + (f" ({s.why})" if s.why else ""))
+            site = res.site
+            res.reading = self._step(res, "measure_range", lambda t: self._measure(site, t),
+                                     lambda r: f"{r.mean_m:.3f} m +- {r.stddev_m:.3f} (n={r.count})")
+            reading = res.reading
+            range_time = self.now()
+            plan = self._step(res, "solve", lambda t: p.solve(site, reading, t), _plan_text)
+            res.plan = plan
+            if not plan.feasible:
+                res.outcome, res.failed_step, res.reason = "refused", "solve", plan.reason
+                res.steps[-1].status, res.steps[-1].detail = "failed", f"refused: {plan.reason}"
+                return res  # nothing has moved: nothing to make safe
+            plan_time = self.now()
+            self._step(res, "upload_plan", lambda t: p.upload_plan(plan, t), lambda c: f"checksum {c} echoed")
+            self._step(res, "aim", lambda t: self._aim(plan, t), lambda a: f"elevation {math.degrees(a):.2f} deg")
+            self._step(res, "preload", lambda t: self._preload(plan, t), lambda x: f"compression {x * 1e3:.2f} mm")
+            self._step(res, "calibrate_gyro", p.calibrate_gyro, lambda _: "bot gyro bias calibrated at rest")
+            self._step(res, "spin_up", lambda t: self._spin(plan, t),
+                       lambda w: f"wheels {w[0]:.3f}, {w[1]:.3f} rad/s held")
+            if dry_run:
+                res.failed_step, res.reason = "", "dry run: stopped before arming"
+                self._safe(res)
+                res.outcome = "aborted"
+                return res
+            self._step(res, "arm", lambda t: p.arm(plan, t), lambda _: "bot armed")
+            self._fresh(range_time, plan_time)
+            res.release_time_s = self._step(res, "release", lambda t: p.release(t), lambda s: f"released at {s:.4f} s")
+            res.released = True
+        except StepError as exc:
+            res.outcome = "aborted"
+            res.reason = str(exc) if not res.failed_step else res.reason
+            self._safe(res)
+            return res
+        # After release: degrade, never abort the flight.
+        self._after_release(res)
+        return res
+
+    # --- steps with their checks -----------------------------------------------------------------
+    def _measure(self, site: Site, timeout_s: float) -> RangeReading:
+        r = self.ports.measure_range(site, timeout_s)
+        cfg = self.config
+        if not (math.isfinite(r.mean_m) and math.isfinite(r.stddev_m)):
+            raise StepError(f"range reading not finite: mean {r.mean_m}, stddev {r.stddev_m}")
+        if r.count < cfg.min_range_count:
+            raise StepError(f"only {r.count} valid range readings, need {cfg.min_range_count}")
+        if r.stddev_m > cfg.max_range_stddev_m:
+            raise StepError(
+                f"range stddev {r.stddev_m:.3f} m > {cfg.max_range_stddev_m:.3f} m: the site is not a steady target"
+            )
+        if math.isfinite(site.range_m) and abs(r.mean_m - site.range_m) > cfg.range_tolerance_m:
+            raise StepError(
+                f"inconsistent range: measured {r.mean_m:.2f} m but the site selector saw {site.range_m:.2f} m "
+                f"(tolerance {cfg.range_tolerance_m:.2f} m)"
+            )
+        return r
+
+    def _aim(self, plan: Plan, timeout_s: float) -> float:
+        got = self.ports.aim(plan, timeout_s)
+        if not abs(got - plan.launch_angle_rad) <= self.config.elevation_tolerance_rad:
+            raise StepError(
+                f"elevation {math.degrees(got):.2f} deg, plan {math.degrees(plan.launch_angle_rad):.2f} deg "
+                f"(tolerance {math.degrees(self.config.elevation_tolerance_rad):.2f} deg)"
+            )
+        return got
+
+    def _preload(self, plan: Plan, timeout_s: float) -> float:
+        got = self.ports.preload(plan, timeout_s)
+        if not abs(got - plan.spring_compression_m) <= self.config.compression_tolerance_m:
+            raise StepError(
+                f"compression {got * 1e3:.2f} mm, plan {plan.spring_compression_m * 1e3:.2f} mm "
+                f"(tolerance {self.config.compression_tolerance_m * 1e3:.2f} mm)"
+            )
+        return got
+
+    def _spin(self, plan: Plan, timeout_s: float) -> tuple[float, float]:
+        held = self.ports.spin_up(plan, timeout_s)
+        tol = self.config.wheel_tolerance_frac
+        for i, (got, want) in enumerate(zip(held, plan.wheel_speeds_radps, strict=True)):
+            if not abs(got - want) <= tol * max(abs(want), 1e-3) + 1e-3:
+                raise StepError(f"wheel {i} held {got:.3f} rad/s, plan {want:.3f} rad/s (tolerance {tol:.1%})")
+        return held
+
+    def _fresh(self, range_time: float, plan_time: float) -> None:
+        now, limit = self.now(), self.config.max_data_age_s
+        for what, t in (("range reading", range_time), ("plan", plan_time)):
+            if not now - t <= limit:
+                raise StepError(f"stale {what}: {now - t:.1f} s old > {limit:.1f} s; not releasing")
+
+    def _after_release(self, res: MissionResult) -> None:
+        plan = res.plan
+        assert plan is not None
+        p = self.ports
+        try:
+            res.exit_speed = self._step(res, "measure_exit_speed", lambda t: p.exit_speed(plan, t),
+                                        lambda e: f"{e.speed_mps:.4f} +- {e.sigma_mps:.4f} m/s ({e.source})"
+                                        if e.valid else f"invalid ({e.reason}): flying open loop")
+            if not res.exit_speed.valid:
+                res.steps[-1].status = "open_loop"
+        except StepError as exc:
+            res.steps[-1].status = "open_loop"
+            res.steps[-1].detail = f"{exc}: flying open loop"
+            res.exit_speed = None
+        if res.exit_speed is not None and res.exit_speed.valid:
+            reading = res.exit_speed
+            try:
+                res.trim = self._step(res, "uplink_trim", lambda t: p.uplink_trim(plan, reading, t), _trim_text)
+                if not res.trim.accepted:
+                    res.steps[-1].status = "open_loop"
+            except StepError as exc:
+                res.steps[-1].status, res.steps[-1].detail = "open_loop", f"{exc}: the bot flies its uplinked plan"
+        else:
+            self._skip(res, "uplink_trim", "no valid exit speed: the bot flies its uplinked plan")
+        # The wheels have no more work; the latch closes for the next bot.
+        res.safing += [p.stop_wheels(), p.close_latch()]
+        try:
+            res.track = self._step(res, "track", lambda t: p.track(plan, t), _track_text)
+            res.outcome = "landed" if res.track.landed else "aborted"
+            if not res.track.landed:
+                res.failed_step, res.reason = "track", f"bot ended in {res.track.final_state}: {res.track.detail}"
+        except StepError as exc:
+            res.outcome = "aborted"
+            res.failed_step, res.reason = "track", str(exc)
+
+    def _safe(self, res: MissionResult) -> None:
+        """Make the launcher safe after a pre-release abort; every action is attempted and recorded."""
+        p = self.ports
+        for action in (p.stop_wheels, p.detension, p.disarm, p.close_latch):
+            res.safing.append(action())
+
+    # --- bookkeeping ------------------------------------------------------------------------------
+    def _step(
+        self, res: MissionResult, name: str, call: Callable[[float], Any], describe: Callable[[Any], str]
+    ) -> Any:
+        index = STEPS.index(name)
+        self.on_step(name, index, "started")
+        t0 = self.now()
+        if self.cancelled():
+            rec = StepRecord(name, "failed", t0, 0.0, "operator abort")
+            res.steps.append(rec)
+            res.failed_step, res.reason = name, f"operator abort before {name}"
+            raise OperatorAbortError(res.reason)
+        try:
+            out = call(self.config.timeouts_s.get(name, DEFAULT_TIMEOUTS_S[name]))
+        except StepError as exc:
+            res.steps.append(StepRecord(name, "failed", t0, self.now() - t0, str(exc)))
+            res.failed_step = name
+            res.reason = f"{name}: {exc}"
+            self.on_step(name, index, f"failed: {exc}")
+            raise StepError(res.reason) from exc
+        detail = describe(out)
+        res.steps.append(StepRecord(name, "ok", t0, self.now() - t0, detail))
+        self.on_step(name, index, detail)
+        return out
+
+    def _skip(self, res: MissionResult, name: str, why: str) -> None:
+        res.steps.append(StepRecord(name, "skipped", self.now(), 0.0, why))
+        self.on_step(name, STEPS.index(name), f"skipped: {why}")
+
+
+def _plan_text(plan: Plan) -> str:
+    if not plan.feasible:
+        return f"refused: {plan.reason}"
+    return (
+        f"plan {plan.plan_id}: {math.degrees(plan.launch_angle_rad):.2f} deg, {plan.launch_speed_mps:.4f} m/s, "
+        f"stroke {plan.spring_compression_m * 1e3:.2f} mm, ignition {plan.ignition_time_s:.4f} s after separation"
+    )
+
+
+def _trim_text(t: TrimResult) -> str:
+    if t.accepted:
+        return f"trim {t.trim_s * 1e3:+.2f} ms -> ignition {t.ignition_time_s:.4f} s, accepted"
+    return f"trim {t.trim_s * 1e3:+.2f} ms not applied ({t.reason}): the bot flies its uplinked plan"
+
+
+def _track_text(t: TrackResult) -> str:
+    return (
+        f"bot {t.final_state}, ignited={t.ignited}, {t.packets_received} packets "
+        f"({t.packets_lost} lost before repair)"
+    )
