@@ -15,7 +15,8 @@ from typing import BinaryIO
 from mcap.writer import CompressionType, Writer
 
 PRIMITIVES = frozenset(
-    "bool byte char float32 float64 int8 uint8 int16 uint16 int32 uint32 int64 uint64 string wstring".split()
+    ("bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
+     "int64", "uint64", "string", "wstring")
 )
 SEPARATOR = "=" * 80
 
