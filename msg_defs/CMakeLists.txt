@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BotFlightState.msg"
   "msg/BotTelemetry.msg"
   "msg/ActuatorEvent.msg"
+  "msg/MissionStep.msg"
   "srv/SelectSite.srv"
   "srv/SolveLaunch.srv"
   "srv/UploadPlan.srv"
