@@ -26,7 +26,7 @@ def _detect(
     sc = scenario.load("test_pit_40m")
     tr = sc.truth
     x = np.full(n, compression)
-    st = launch(tr.spring(), x, np.full(n, 0.92), THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
+    st = launch(tr.spring(), x, THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
     q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
     w_b = np.tile([0.0, 1.5, 3.0], (n, 1))
     ph = np.linspace(0.0, 1.0, n, endpoint=False) if phase is None else phase
@@ -135,7 +135,7 @@ def test_the_bot_clock_and_the_world_imu_see_one_in_tube_specific_force() -> Non
     np.testing.assert_allclose(across, np.broadcast_to(up - np.sum(up * tube, axis=-1)[..., None] * tube, f.shape))
     sc = scenario.load("test_pit_40m")
     tr = sc.truth
-    st = launch(tr.spring(), np.array([0.058]), np.array([0.92]), THETA, tr.bot.mass_kg, g, record_pulse=True)
+    st = launch(tr.spring(), np.array([0.058]), THETA, tr.bot.mass_kg, g, record_pulse=True)
     t_sep = float(st.stroke_time_s[0])
     q0 = np.array([math.cos(0.4), 0.0, math.sin(0.4), 0.0])
     imu = ImuTruth(

@@ -117,14 +117,16 @@ def test_thrust_follows_the_actual_body_axis(flat_pit: Terrain) -> None:
 def test_spring_stroke_limits() -> None:
     theta = math.radians(45)
     x = np.array([0.045])
-    ideal = launch(SpringParams(4012.0, 1e-7, 1e-7, segments=1), x, np.array([1.0]), theta, 1.0, G)
+    ideal = launch(SpringParams(4012.0, 1e-7, 1e-7, 0.0, 0.0, segments=1), x, theta, 1.0, G)
     expect = math.sqrt(4012 * 0.045**2 - 2 * G * 0.045 * math.sin(theta))
     assert ideal.speed_mps[0] == pytest.approx(expect, rel=1e-4)
-    real = launch(SpringParams(4012.0, 0.030, 0.037), x, np.array([0.92]), theta, 1.0, G, record_pulse=True)
-    # plate + a third of the spring move with the bot: within 0.2 % of the lumped energy estimate
-    lumped = math.sqrt((0.92 * 4012 * 0.045**2 - 2 * 1.037 * G * 0.045 * math.sin(theta)) / (1.037 + 0.010))
+    assert ideal.efficiency[0] == pytest.approx(1.0, abs=1e-12)  # no friction, no drag: nothing lost
+    real = launch(SpringParams(4012.0, 0.030, 0.037, 0.0, 0.0), x, theta, 1.0, G, record_pulse=True)
+    # lossless chain: plate + a third of the spring move with the bot, within 0.2 % of the lumped
+    # energy estimate (the rest rings in the spring)
+    lumped = math.sqrt((4012 * 0.045**2 - 2 * 1.037 * G * 0.045 * math.sin(theta)) / (1.037 + 0.010))
     assert real.speed_mps[0] == pytest.approx(lumped, rel=2e-3)
-    assert 150.0 < real.pulse_accel_mps2.max() < 200.0  # about 18 g
+    assert 150.0 < real.pulse_accel_mps2.max() < 220.0  # about 18 g
     assert 0.02 < real.stroke_time_s[0] < 0.035
 
 

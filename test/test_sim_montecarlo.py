@@ -44,25 +44,26 @@ def nominal() -> tuple[scenario.Scenario, list]:  # type: ignore[type-arg]
 
 def _bench_calibrated(sc: scenario.Scenario, lp: LauncherParams, theta: float) -> LauncherParams:
     """The solver's eta as the design calibrates it: its energy balance fit to bench strokes of the
-    true launcher (the simulator's spring chain, which loses a little more to the spring's own
-    vibration)."""
-    xs = np.linspace(0.03, 0.08, 6)
+    true launcher at the compressions this pit needs (5.7-6.0 cm; the simulated spring's friction
+    and drag make its efficiency depend on compression, spring_launch.py, so a fit over the whole
+    3-8 cm range is 0.2 % off in speed here)."""
+    xs = np.linspace(0.057, 0.060, 4)
     tr = sc.truth
-    eta_true = np.full(xs.size, tr.launcher.spring_efficiency)
-    v = launch(tr.spring(), xs, eta_true, theta, tr.bot.mass_kg, sc.gravity_mps2).speed_mps
+    v = launch(tr.spring(), xs, theta, tr.bot.mass_kg, sc.gravity_mps2).speed_mps
     eta = spring.fit_spring_efficiency(xs, v, theta, sc.gravity_mps2, mc.bot_params(), lp)
     return replace(lp, spring_efficiency=eta)
 
 
 def test_noiseless_plan_lands_softly(nominal) -> None:  # type: ignore[no-untyped-def]
-    """Solver eta = the simulated launcher's eta, uncalibrated. The stroke is then 0.2 per mille
-    (0.7 mm/s) slower than the energy balance, the bot 4 mm low late in the burn, and a plan that
-    comes to rest at the floor is a knife edge: it touches ~85 ms before burn-out, while the side
-    thrust still swings the velocity out of plane (0.36-0.40 m/s; 0.6 m/s at 2 mm/s slow)."""
+    """Solver eta = the launcher file's 0.92, uncalibrated: the simulated spring's mean efficiency
+    over the 3-8 cm bench (spring_launch.py), while at this plan's 5.85 cm its friction and drag cost
+    less (~0.924): the stroke is 0.12 % fast, and it must be fast, not slow. The plan comes to rest
+    at the floor, a knife edge: it touches before burn-out, while the side thrust still swings the
+    velocity out of plane (~0.3 m/s)."""
     sc, plans = nominal
     assert plans[0].feasible
     b = mc.fly_plans(sc, plans, _quiet(1))
-    assert b.launch_speed_mps[0] == pytest.approx(plans[0].launch_speed_mps, rel=3e-4)
+    assert 1.0 < b.launch_speed_mps[0] / plans[0].launch_speed_mps < 1.002
     assert b.touchdown_speed_mps[0] < 0.5
     assert b.landing_error_m[0] < 0.05
 
@@ -390,9 +391,9 @@ def _world_flight(sc: scenario.Scenario, plan) -> SimWorld:  # type: ignore[no-u
     w.set_preload(float(sc.truth.compression_m(plan.stepper_target_microsteps)))
     w.set_wheels(*plan.wheel_speeds_radps)
     w.load_attitude(mc.plan_loading_attitude(plan))
-    w.release(0.0)
+    w.release(0.1)
     assert w.release_t is not None
-    w.ignite(w.release_t + plan.ignition_time_s)
+    w.submit("ignite", (), w.release_t + plan.ignition_time_s, now_s=w.t_s)  # applied at its stamp
     return w
 
 
@@ -401,10 +402,14 @@ def test_the_world_turns_attitude_and_thrust_with_the_azimuth(nominal, monkeypat
     az = math.radians(20.0)
     w0 = _world_flight(_at_azimuth(sc0, 0.0, monkeypatch), plans[0])
     w1 = _world_flight(_at_azimuth(sc0, az, monkeypatch), plans[0])
-    end0, end1 = w0.bot(100.0), w1.bot(100.0)
+    w0.advance(100.0)
+    w1.advance(100.0)
+    end0, end1 = w0.bot(), w1.bot()
     assert end0.phase == end1.phase == "landed"
-    assert w0._flight is not None and w1._flight is not None
-    assert w1._flight.speed_mps[0] == pytest.approx(w0._flight.speed_mps[0], abs=1e-6)
+    assert w0.record is not None and w1.record is not None
+    assert w0.record.touchdown_v is not None and w1.record.touchdown_v is not None
+    speed0, speed1 = float(np.linalg.norm(w0.record.touchdown_v)), float(np.linalg.norm(w1.record.touchdown_v))
+    assert speed1 == pytest.approx(speed0, abs=1e-6)
     c, s = math.cos(az), math.sin(az)
     turned = np.array([c * end0.p[0] - s * end0.p[1], s * end0.p[0] + c * end0.p[1], end0.p[2]])
     np.testing.assert_allclose(end1.p, turned, atol=1e-6)
@@ -465,20 +470,23 @@ def test_montecarlo_and_solve_resolve_a_scenario_name_alike(capsys: pytest.Captu
 
 
 def test_the_world_compresses_the_spring_by_its_own_cable_drum(nominal) -> None:  # type: ignore[no-untyped-def]
-    """Monte Carlo turns the plan's stepper target into compression with the truth's drum
-    (Truth.compression_m), stopped at the spring's travel."""
+    """Monte Carlo turns the plan's stepper target into compression with the truth's drum, stopped
+    at the spring's travel. Counterfactual, through fly_plans alone: 4000 steps on a drum 0.8 x as
+    fine are the 5000 steps of the nominal drum (6.25 cm both), and any target beyond the travel
+    flies as the travel itself."""
     sc, plans = nominal
     p = plans[0]
     lp = sc.truth.launcher
-    coarse = replace(sc, truth=sc.truth.with_launcher({"stepper_microsteps_per_m": 0.9 * lp.stepper_microsteps_per_m}))
-    x = float(coarse.truth.compression_m(p.stepper_target_microsteps))
-    assert x == pytest.approx(p.stepper_target_microsteps / (0.9 * lp.stepper_microsteps_per_m))
-    tr = coarse.truth
-    eta = np.array([lp.spring_efficiency])
-    v = launch(tr.spring(), np.array([x]), eta, p.launch_angle_rad, tr.bot.mass_kg, sc.gravity_mps2).speed_mps[0]
-    assert mc.fly_plans(coarse, plans, _quiet(1)).launch_speed_mps[0] == pytest.approx(v, rel=1e-12)
-    assert v > 1.05 * p.launch_speed_mps
-    assert float(tr.compression_m(1e9)) == lp.max_compression_m
+    coarse = replace(sc, truth=sc.truth.with_launcher({"stepper_microsteps_per_m": 0.8 * lp.stepper_microsteps_per_m}))
+
+    def flown(world: scenario.Scenario, steps: int) -> float:
+        return float(mc.fly_plans(world, [replace(p, stepper_target_microsteps=steps)], _quiet(1)).launch_speed_mps[0])
+
+    assert flown(coarse, 4000) == pytest.approx(flown(sc, 5000), rel=1e-12)
+    assert flown(coarse, 4000) > 1.2 * flown(sc, 4000)  # 1.25 x the compression: about 1.25 x the speed
+    travel = round(lp.max_compression_m * lp.stepper_microsteps_per_m)
+    assert flown(sc, 10**9) == pytest.approx(flown(sc, travel), rel=1e-12)
+    assert flown(sc, travel - 400) < flown(sc, travel)
 
 
 def test_world_and_monte_carlo_leave_the_tube_with_the_loading_attitude(  # type: ignore[no-untyped-def]
@@ -491,12 +499,14 @@ def test_world_and_monte_carlo_leave_the_tube_with_the_loading_attitude(  # type
     b = mc.fly_plans(sc, plans, _quiet(1))
     w = _world_flight(sc, plans[0])
     assert w.release_t is not None
-    q_world = w.bot(w.release_t).q
+    # in the stroke the world's bot is still turning toward it
+    w.advance(w.release_t - 0.5 * w.stroke_s)
+    mid = w.bot()
+    w.advance(w.release_t)
+    q_world = w.bot().q
     expect = quat_mul(launch_to_terrain(math.radians(20.0))[None, :], mc.plan_loading_attitude(plans[0])[None, :])[0]
     np.testing.assert_allclose(b.exit_attitude[0], expect, atol=1e-12)
     np.testing.assert_allclose(q_world, expect, atol=1e-12)
-    # in the stroke the world's bot is still turning toward it
-    mid = w.bot(w.release_t - 0.5 * w.stroke_s)
     assert mid.phase == "loaded"
     rel = quat_mul(quat_conj(mid.q[None, :]), q_world[None, :])[0]
     turned = 2.0 * math.atan2(float(np.linalg.norm(rel[1:])), abs(float(rel[0])))

@@ -12,7 +12,7 @@ import yaml
 
 from speer_common.config_files import scenario_path
 from speer_sim.dynamics.rigid_body import quat_rotate
-from speer_sim.dynamics.spring_launch import SpringParams, launch
+from speer_sim.dynamics.spring_launch import launch
 from speer_sim.dynamics.thrust import d12
 from speer_sim.sensors.camera_render import CameraIntrinsics, render
 from speer_sim.sensors.imu_model import G0, ImuModel, ImuSpec, ImuTruth
@@ -118,8 +118,8 @@ def test_camera_render_shading_and_shadow() -> None:
 
 
 def _truth() -> ImuTruth:
-    sp = SpringParams(4012.0, 0.030, 0.037)
-    stroke = launch(sp, np.array([0.045]), np.array([0.92]), math.radians(45), 1.0, 1.62, record_pulse=True)
+    sp = scenario.load("test_pit_40m").truth.spring()
+    stroke = launch(sp, np.array([0.045]), math.radians(45), 1.0, 1.62, record_pulse=True)
     return ImuTruth(
         q0=np.array([1.0, 0.0, 0.0, 0.0]),
         w_b=np.array([0.0, 1.0, 3.0]),
@@ -210,7 +210,7 @@ def test_sim_world_refuses_non_finite_actuator_values() -> None:
     assert w.elevation_rad == math.radians(45.0) and w.wheels == (0.0, 0.0) and w.compression_m == 0.0
 
 
-def test_sim_world_launches_along_the_launcher_azimuth_and_caches_its_flight() -> None:
+def test_sim_world_launches_along_the_launcher_azimuth() -> None:
     sc0 = scenario.load("test_pit_40m")
     az = math.radians(20.0)
     sc = replace(sc0, launcher_pose=replace(sc0.launcher_pose, azimuth_rad=az))
@@ -218,21 +218,19 @@ def test_sim_world_launches_along_the_launcher_azimuth_and_caches_its_flight() -
     w.set_elevation(math.radians(45.0))
     w.set_preload(0.05)
     w.set_wheels(9.0, 3.0)
-    w.release(0.0)
-    b = w.bot(w.release_t + 1.0)  # type: ignore[operator]
+    w.release(0.1)
+    assert w.release_t is not None and w.latch_t == 0.1
+    # the stroke's specific force on the IMU truth points along the azimuth
+    w.advance(w.release_t - 0.5 * w.stroke_s)
+    f, _w = w.imu()
+    assert np.linalg.norm(f) > 100.0
+    f_in = quat_rotate(w.bot().q[None, :], f[None, :])[0]
+    assert math.atan2(f_in[1], f_in[0]) == pytest.approx(az, abs=1e-6)
+    w.advance(w.release_t + 1.0)
+    b = w.bot()
     assert b.phase == "flying"
     assert math.atan2(b.v[1], b.v[0]) == pytest.approx(az, abs=1e-9)
     assert math.atan2(b.p[1], b.p[0]) == pytest.approx(az, abs=1e-9)
-    # the flight is unpacked once: later queries never rebuild it
-    assert w._flight is not None and w._flight.trajectory is not None
-    w._flight.trajectory.run = None  # type: ignore[assignment,method-assign]
-    assert w.bot(w.release_t + 2.0).phase == "flying"  # type: ignore[operator]
-    # the stroke's specific force on the IMU truth points along the azimuth too
-    f, _w = w.imu(w.release_t - 0.5 * w.stroke_s)  # type: ignore[operator]
-    assert np.linalg.norm(f) > 100.0
-    assert w._imu is not None
-    f_in = quat_rotate(w._imu.attitude(np.array([-0.5 * w.stroke_s]))[0][None, :], f[None, :])[0]
-    assert math.atan2(f_in[1], f_in[0]) == pytest.approx(az, abs=1e-6)
 
 
 def test_the_sim_reads_the_config_tree_in_force_at_each_call(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -31,7 +31,7 @@ from speer_sim.campaign import baseline
 from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
 from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain, loading_attitude
-from speer_sim.dynamics.spring_launch import launch
+from speer_sim.dynamics.spring_launch import launch, loss_scale_for
 from speer_sim.sensors.imu_model import G0
 from speer_sim.sensors.raycast import cast
 from speer_sim.world import scenario
@@ -331,9 +331,11 @@ def fly_plans(
     steps = np.array([float(p.stepper_target_microsteps) for p in ps])
     compression = tr.compression_m(steps)
     w = np.clip(np.array([p.wheel_speeds_radps for p in ps]), -lt.wheel_max_speed_radps, lt.wheel_max_speed_radps)
-    eta = lt.spring_efficiency * d.efficiency_factor[idx]
+    # the drawn efficiency scales the stroke's friction and drag (spring_launch.loss_scale_for)
+    sp = tr.spring()
+    loss = loss_scale_for(lt.spring_efficiency * d.efficiency_factor[idx], sp)
     mass = np.full(m, tr.bot.mass_kg)
-    stroke = launch(tr.spring(), compression, eta, theta, mass, sc.gravity_mps2, record_pulse=True)
+    stroke = launch(sp, compression, theta, mass, sc.gravity_mps2, loss_scale=loss, record_pulse=True)
     v0 = stroke.speed_mps
     # the plan is in the launch frame; the world flies in the terrain frame (spin_transfer.py)
     az = sc.launcher_pose.azimuth_rad

@@ -11,6 +11,7 @@ is recomputed with one exact-length RK4 step from the step's start.
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,6 +92,28 @@ def burn_grid(curve: ThrustCurve, step_s: float) -> FloatArray:
     return np.array(pts)
 
 
+def contact_fraction(
+    terrain: Terrain, p0: FloatArray, v0: FloatArray, p1: FloatArray, v1: FloatArray, h: FloatArray, radius_m: float
+) -> FloatArray:
+    """Fraction (K,) of steps of length h (K,) at which the sphere first touches the terrain: bisection
+    on the cubic Hermite interpolant of each step (p0, v0 -> p1, v1)."""
+    hk = h[:, None]
+    lo = np.zeros(h.size)
+    hi = np.ones(h.size)
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        u = mid[:, None]
+        h00 = 2 * u**3 - 3 * u**2 + 1
+        h10 = u**3 - 2 * u**2 + u
+        h01 = -2 * u**3 + 3 * u**2
+        h11 = u**3 - u**2
+        pm = h00 * p0 + h10 * hk * v0 + h01 * p1 + h11 * hk * v1
+        sm = terrain.solid(pm, radius_m)
+        hi = np.where(sm, mid, hi)
+        lo = np.where(sm, lo, mid)
+    return hi
+
+
 def fly(
     initial: BodyState,
     ignition_s: FloatArray,
@@ -153,22 +176,7 @@ def fly(
         if not hit.any():
             return
         k = np.nonzero(hit)[0]
-        p0, v0, p1, v1 = sub.p[k], sub.v[k], new.p[k], new.v[k]
-        hk = h[k][:, None]
-        lo = np.zeros(k.size)
-        hi = np.ones(k.size)
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
-            u = mid[:, None]
-            h00 = 2 * u**3 - 3 * u**2 + 1
-            h10 = u**3 - 2 * u**2 + u
-            h01 = -2 * u**3 + 3 * u**2
-            h11 = u**3 - u**2
-            pm = h00 * p0 + h10 * hk * v0 + h01 * p1 + h11 * hk * v1
-            sm = terrain.solid(pm, r)
-            hi = np.where(sm, mid, hi)
-            lo = np.where(sm, lo, mid)
-        hc = hi * h[k]
+        hc = contact_fraction(terrain, sub.p[k], sub.v[k], new.p[k], new.v[k], h[k], r) * h[k]
         kidx = idx[k]
         sub_k = sub.select(k)
         exact = rk4_step(sub_k, ti[k], hc, g, thrust_fn_for(kidx) if burning else None)
@@ -216,3 +224,93 @@ def fly(
         out_p[rest], out_v[rest], out_q[rest], out_m[rest] = s.p[rest], s.v[rest], s.q[rest], s.m[rest]
         out_t[rest] = t[rest]
     return FlightResult(touched, out_t, out_p, out_v, out_q, out_m, t_ign, traj)
+
+
+class FlightStepper:
+    """One bot's flight stepped forward on demand (sim_world advances it tick by tick, never from
+    the start again): fly()'s RK4 and contact search on a grid that ends exactly at every requested
+    time, at the ignition and at each burn knot (flight t = 0 at separation).
+
+    ignite(t) takes effect at exactly t, which must not lie behind the integrated state."""
+
+    def __init__(
+        self,
+        initial: BodyState,
+        curve: ThrustCurve | None,
+        gravity_mps2: float,
+        terrain: Terrain,
+        *,
+        bot_radius_m: float,
+        coast_step_s: float = 0.01,
+        burn_step_s: float = 0.005,
+        max_time_s: float = 600.0,
+    ) -> None:
+        if initial.n != 1:
+            raise ValueError("FlightStepper flies one bot")
+        self.s = initial.copy()
+        self.t = 0.0
+        self.curve = curve
+        self.g = np.array([0.0, 0.0, -gravity_mps2])
+        self.terrain = terrain
+        self.r = float(bot_radius_m)
+        self.coast_step_s = coast_step_s
+        self.burn_step_s = burn_step_s
+        self.max_time_s = max_time_s
+        self.m0 = initial.m.copy()
+        self.ignition_s: float | None = None
+        self._knots: list[float] = []  # burn grid still ahead, absolute flight times
+        self.touched = False
+        self.touchdown_s = math.nan
+
+    def ignite(self, t_s: float) -> None:
+        """Motor fires at flight time t_s (>= the integrated time); ValueError says why not."""
+        if self.curve is None:
+            raise ValueError("no motor loaded")
+        if self.ignition_s is not None:
+            raise ValueError(f"motor already ignited at flight t = {self.ignition_s:.6f} s")
+        if self.touched:
+            raise ValueError("the bot has landed")
+        if not math.isfinite(t_s) or t_s < self.t:
+            raise ValueError(f"ignition at flight t = {t_s} s is behind the integrated state at {self.t:.6f} s")
+        self.ignition_s = float(t_s)
+        self._knots = [self.ignition_s + float(k) for k in burn_grid(self.curve, self.burn_step_s)]
+
+    def _burning(self) -> bool:
+        return self.ignition_s is not None and bool(self._knots) and self.t >= self.ignition_s
+
+    def _thrust_fn(self):  # type: ignore[no-untyped-def]
+        curve, t_ign, m0 = self.curve, self.ignition_s, self.m0
+        assert curve is not None and t_ign is not None
+
+        def fn(tt: FloatArray) -> tuple[FloatArray, FloatArray]:
+            tau = tt - t_ign
+            return curve.thrust(tau), curve.mass(tau, m0)
+
+        return fn
+
+    def advance_to(self, t_target: float) -> None:
+        """Integrate to flight time t_target (or to contact, or max_time_s, whichever is first)."""
+        while not self.touched and self.t < t_target and self.t < self.max_time_s:
+            while self._knots and self._knots[0] <= self.t:
+                self._knots.pop(0)
+            burning = self._burning()
+            end = min(t_target, self.t + (self.burn_step_s if burning else self.coast_step_s))
+            if self._knots and self._knots[0] < end:
+                end = self._knots[0]
+            if self.ignition_s is not None and self.t < self.ignition_s < end:
+                end = self.ignition_s
+            h = np.array([end - self.t])
+            t = np.array([self.t])
+            fn = self._thrust_fn() if burning else None
+            new = rk4_step(self.s, t, h, self.g, fn)
+            if bool(self.terrain.solid(new.p, self.r)[0]):
+                frac = contact_fraction(self.terrain, self.s.p, self.s.v, new.p, new.v, h, self.r)
+                hc = frac * h
+                new = rk4_step(self.s, t, hc, self.g, fn)
+                self.s = new
+                self.t = float(t[0] + hc[0])
+                self.touched = True
+                self.touchdown_s = self.t
+                return
+            self.s = new
+            self.t = end

@@ -1,32 +1,56 @@
 """sim_world: owns ground truth during a simulated mission and publishes /clock.
 
-Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Publishes `/clock`
-(rosgraph_msgs/Clock, sim time advancing `time_scale` x faster than wall time), `sim/bot_pose`
-(geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist` (geometry_msgs/TwistStamped: linear in the
-terrain frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed),
-`sim/imu_truth` (sensor_msgs/Imu, body frame, no noise, the state at the tick),
-`sim/imu_samples` (speer_msgs/ImuSamples: every true IMU sample t = k / imu_odr_hz of the tick,
-body frame "bot", noise-free, for the bot's sim IMU backend, which adds the LSM6DSOX model of
-speer_sim/sensors/imu_model.py; in the wheels, in the stroke, in flight and landed),
-`sim/launch_truth` (speer_msgs/LaunchTruth, latched (transient local, depth 1): release and
-separation stamps, exit velocity in the launch frame, body rate at separation; re-published with the
-ignition and with the touchdown filled in) and
-`sim/range_truth` (sensor_msgs/Range along the launcher boresight). Serves `sim/ray_cast`
-(speer_msgs/RayCast: any ray into the terrain, for sensor backends). Sim backends add their own noise.
+ROS interface (names relative to the node's namespace unless absolute; SI units, sim time):
+- Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Release and ignition take effect at
+  their `header.stamp` (sim time), exactly, whatever the tick: the world integrates to the stamp,
+  applies the event and integrates on. Configuration events (elevation, preload -- accepted again and
+  again as the stepper moves --, wheels, loading attitude, reset) with a zero stamp are applied at
+  the integrated time, with a stamp at that stamp. Refused, with a reason logged (throttled) and
+  counted on /diagnostics (`count/rejected_events`, `count/refused_<reason>`, errors by exception
+  name), the world running on: a release or ignition stamped zero (`unstamped`); any stamp behind the
+  integrated state (`past`: the world never rewinds), more than `max_event_age_s` behind now
+  (`stale`) or more than `max_event_lead_s` ahead (`far_future`); non-finite or impossible values, an
+  elevation outside the launcher's range, wheel speeds beyond twice the servo limit (`bad_value`,
+  `missing_value`); an event impossible when its stamp comes (`in_tube`: ignition before separation,
+  `not_launched`, `released`: a second release before EVENT_RESET, `ignition_refused`). Wheel speeds
+  between the servo limit and twice it saturate at the limit (`count/saturated_wheel_commands`).
+- Publishes `/clock` (rosgraph_msgs/Clock) every tick, then the truth at the integrated time (the
+  /clock value): `sim/bot_pose` (geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist`
+  (geometry_msgs/TwistStamped: linear in the terrain frame, angular in body axes), `sim/bot_phase`
+  (std_msgs/String: loaded, flying, landed), `sim/imu_truth` (sensor_msgs/Imu, body frame "bot", no
+  noise), `sim/range_truth` (sensor_msgs/Range along the launcher boresight),
+  `sim/imu_samples` (speer_msgs/ImuSamples: every true IMU sample t = k / imu_odr_hz passed in the
+  tick, body frame "bot", noise-free; for the bot's sim IMU backend, which adds the LSM6DSOX model of
+  speer_sim/sensors/imu_model.py; in the wheels (spin with slip), in the stroke, in flight, landed),
+  `sim/launch_truth` (speer_msgs/LaunchTruth, latched: transient local, depth 1; release and
+  separation stamps, exit velocity in the launch frame, body rate at separation; re-published with
+  the ignition and with the touchdown filled in).
+- Serves `sim/ray_cast` (speer_msgs/RayCast: any ray into the terrain, terrain frame).
+- Parameters: `scenario`, `seed`, `noise`, `imu_odr_hz`, `clock_mode`, `use_sim_time` read-only;
+  `tick_hz` (the timer is rebuilt on set), `time_scale`, `max_event_age_s`, `max_event_lead_s`
+  settable, each checked against its range on set (a refused set is counted as
+  `count/refused_parameter_sets`; the world keeps running).
+
+Clock (`clock_mode`): `realtime` (default) advances sim time each tick by the wall time elapsed since
+the last tick (monotonic) times `time_scale`, so a late tick catches up instead of slowing the sim;
+`lockstep` advances exactly `time_scale / tick_hz` per tick whatever the wall clock does
+(deterministic, for tests and benchmarks; sim time then runs slower than time_scale if ticks are
+late). `now` for the stamp checks is the last tick's sim time plus, in realtime, the elapsed wall time
+times time_scale. The node publishes /clock, so it refuses to start with `use_sim_time:=true` (it
+would wait for its own clock). The flight is stepped incrementally (world.py): no callback
+re-integrates it, so a tick costs one tick's worth of integration (bench/bench_sim_world.py).
+
 Frames: "terrain" is the scenario's frame (origin at the tube exit, z up; terrain, target and ray
 casts), the launch frame of the plan rotated by the launcher's azimuth about z. The loading attitude
 event is a launch-frame command, as the plan gives it (world.py, spin_transfer.py).
-Rejected actuator events (non-finite or impossible values, missing values, an elevation outside the
-launcher's range, wheel speeds beyond twice the servo limit) change nothing; they are logged
-(throttled) and counted by exception name on /diagnostics. Wheel speeds between the servo limit and
-twice it saturate at the limit (counted as saturated_wheel_commands, warning logged).
-Parameter `noise` (read-only, default true): false releases the bot with the truth's exact spring
-efficiency and no wheel slip (world.py), the noise-free world Monte Carlo flies with Draws.none.
+`noise` (default true): false releases the bot with the truth's rated spring losses and no wheel slip
+(world.py); the noise-free world Monte Carlo flies with Draws.none.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -35,12 +59,13 @@ from rclpy.node import Node
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
 from speer_common.health import Level
-from speer_common.params import ParamSpec, declare
+from speer_common.params import ParamSpec, declare, validate
 from speer_sim.world import scenario
-from speer_sim.world.world import SimWorld
+from speer_sim.world.world import ActuatorEventError, EventPolicy, SimWorld
 
 RAY_CAST_DEFAULT_MAX_M = 500.0
 TERRAIN_FRAME = "terrain"  # the world's truth frame (see the module docstring)
+CLOCK_MODES = ("realtime", "lockstep")
 
 PARAMS = (
     ParamSpec("scenario", "test_pit_40m", "scenario name in config/scenarios or a YAML path", read_only=True),
@@ -48,15 +73,51 @@ PARAMS = (
     ParamSpec(
         "noise",
         True,
-        "draw the scenario's spring-efficiency and wheel-slip noise at release (false: noise-free truth)",
+        "draw the scenario's spring-loss and wheel-slip noise per bot (false: noise-free truth)",
         read_only=True,
     ),
-    ParamSpec("tick_hz", 100.0, "sim steps per wall second (Hz)", min_value=1.0, max_value=2000.0),
+    ParamSpec(
+        "tick_hz", 100.0, "ticks per wall second (Hz); the timer is rebuilt on set", min_value=1.0, max_value=2000.0
+    ),
     ParamSpec("time_scale", 1.0, "sim seconds per wall second", min_value=0.01, max_value=100.0),
+    ParamSpec(
+        "clock_mode",
+        "realtime",
+        "realtime: sim time += elapsed wall time x time_scale per tick; lockstep: += time_scale / tick_hz",
+        choices=CLOCK_MODES,
+        read_only=True,
+    ),
+    ParamSpec(
+        "max_event_age_s",
+        0.5,
+        "events stamped more than this behind now are refused (sim s)",
+        min_value=0.0,
+        max_value=60.0,
+    ),
+    ParamSpec(
+        "max_event_lead_s",
+        120.0,
+        "events stamped more than this ahead of now are refused (sim s)",
+        min_value=0.0,
+        max_value=3600.0,
+    ),
     ParamSpec(
         "imu_odr_hz", 1660.0, "sample rate of sim/imu_samples (Hz)", min_value=12.5, max_value=6660.0, read_only=True
     ),
 )
+EVENT_NAMES = {0: "elevation", 1: "preload", 2: "wheels", 3: "attitude", 4: "release", 5: "ignite", 6: "reset"}
+
+
+def _seconds(stamp: Any) -> float:
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+
+
+def _stamp(t_s: float) -> Any:
+    """builtin_interfaces/Time of a sim time (s), rounded to the nanosecond."""
+    from builtin_interfaces.msg import Time
+
+    ns = round(t_s * 1e9)
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class SimWorldNode(Node):
@@ -70,15 +131,27 @@ class SimWorldNode(Node):
         from speer_msgs.srv import RayCast
         from std_msgs.msg import String
 
+        if bool(self.get_parameter("use_sim_time").value):
+            raise StartupError("sim_world publishes /clock itself: start it without use_sim_time:=true")
         self.params = declare(self, PARAMS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
         try:
             sc = scenario.load(str(self.params["scenario"]))
         except scenario.ScenarioError as exc:
             raise StartupError(str(exc)) from exc
-        self.world = SimWorld(sc, int(self.params["seed"]), noise=bool(self.params["noise"]))
+        self.world = SimWorld(
+            sc,
+            int(self.params["seed"]),
+            noise=bool(self.params["noise"]),
+            imu_odr_hz=float(self.params["imu_odr_hz"]),
+            policy=self._policy(),
+        )
         self.diagnostics = DiagnosticsPublisher(self, "world", "sim_world")
         self.diagnostics.health.ok(f"scenario {sc.name}")
         self.sim_time_s = 0.0
+        self.worst_tick_s = 0.0
+        self._last_wall = time.monotonic()
         self._Event = ActuatorEvent
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
         self.pose_pub = self.create_publisher(PoseStamped, "sim/bot_pose", 10)
@@ -89,48 +162,72 @@ class SimWorldNode(Node):
         self.imu_samples_pub = self.create_publisher(ImuSamples, "sim/imu_samples", 50)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.launch_truth_pub = self.create_publisher(LaunchTruth, "sim/launch_truth", latched)
-        self._ImuSamples, self._LaunchTruth = ImuSamples, LaunchTruth
-        self._imu_k = 0  # next IMU sample index to publish (t = k / imu_odr_hz)
-        self._launch_stage: tuple[int, bool, bool, bool] | None = None  # last published (count, sep, ign, land)
-        self.create_subscription(ActuatorEvent, "sim/actuator_events", self.on_event, 10)
+        self.create_subscription(ActuatorEvent, "sim/actuator_events", self.on_event, 50)
         self.create_service(RayCast, "sim/ray_cast", self.on_ray_cast)
-        self._msgs = (Clock, PoseStamped, TwistStamped, String, Imu, Range)
+        self._msgs = (Clock, PoseStamped, TwistStamped, String, Imu, Range, ImuSamples, LaunchTruth)
+        self._launch_stage: tuple[int, bool, bool] | None = None  # last published (count, ignited, landed)
         self.timer = self.create_timer(1.0 / float(self.params["tick_hz"]), self.tick)
 
+    # --- parameters ---------------------------------------------------------------------------------
+    def _policy(self) -> EventPolicy:
+        return EventPolicy(float(self.params["max_event_age_s"]), float(self.params["max_event_lead_s"]))
+
+    def _on_set_parameters(self, params: list[Any]) -> Any:
+        """Count refused sets on /diagnostics (declare()'s own check gives the reason); refuse turning
+        use_sim_time on."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        specs = {s.name: s for s in PARAMS}
+        for p in params:
+            reason = None
+            if p.name == "use_sim_time" and bool(p.value):
+                reason = "sim_world publishes /clock itself: use_sim_time must stay false"
+            elif p.name in specs:
+                reason = validate(specs[p.name], p.value)
+            if reason:
+                self.diagnostics.health.count("refused_parameter_sets")
+                self.diagnostics.health.error("ParameterRangeError", reason, level=Level.WARN)
+                self.get_logger().warning(f"refused parameter set: {reason}", throttle_duration_sec=1.0)
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, params: list[Any]) -> None:
+        names = {p.name for p in params}
+        if "tick_hz" in names:
+            self.destroy_timer(self.timer)
+            self.timer = self.create_timer(1.0 / float(self.params["tick_hz"]), self.tick)
+        if names & {"max_event_age_s", "max_event_lead_s"}:
+            self.world.policy = self._policy()
+
+    # --- events -------------------------------------------------------------------------------------
+    def now_s(self) -> float:
+        """The present sim time: the last tick's, plus the wall time since it in realtime mode."""
+        if self.params["clock_mode"] == "lockstep":
+            return self.sim_time_s
+        return self.sim_time_s + (time.monotonic() - self._last_wall) * float(self.params["time_scale"])
+
     def on_event(self, msg: Any) -> None:
-        e, v, t = self._Event, list(msg.value), self.sim_time_s
+        kind = EVENT_NAMES.get(int(msg.event))
+        h = self.diagnostics.health
+        if kind is None:
+            h.count("unknown_events")
+            self.get_logger().warning(f"unknown actuator event {msg.event}", throttle_duration_sec=5.0)
+            return
+        stamp = _seconds(msg.header.stamp)
         try:
-            if msg.event == e.EVENT_SET_ELEVATION:
-                self.world.set_elevation(v[0])
-            elif msg.event == e.EVENT_SET_PRELOAD:
-                self.world.set_preload(v[0])
-            elif msg.event == e.EVENT_SET_WHEELS:
-                if self.world.set_wheels(v[0], v[1]):
-                    self.diagnostics.health.count("saturated_wheel_commands")
-                    self.get_logger().warning(
-                        f"wheel command {v[:2]} rad/s saturated at the servo limit to {self.world.wheels}",
-                        throttle_duration_sec=5.0,
-                    )
-            elif msg.event == e.EVENT_LOAD_ATTITUDE:
-                self.world.load_attitude(np.array([v[3], v[0], v[1], v[2]]))
-            elif msg.event == e.EVENT_RELEASE:
-                self.world.release(t)
-            elif msg.event == e.EVENT_IGNITE:
-                self.world.ignite(t)
-            elif msg.event == e.EVENT_RESET:
-                self.world.reset()
-            else:
-                self.diagnostics.health.count("unknown_events")
-                self.get_logger().warning(f"unknown actuator event {msg.event}", throttle_duration_sec=5.0)
-                return
-            self.diagnostics.health.count("events")
-        except (IndexError, ValueError) as exc:  # ActuatorEventError is a ValueError
-            self.diagnostics.health.count("rejected_events")
-            # the sender's fault, not the world's: a warning, counted by exception name
-            self.diagnostics.health.error(
-                type(exc).__name__, f"rejected actuator event {msg.event}: {exc}", level=Level.WARN
-            )
-            self.get_logger().warning(f"rejected actuator event {msg.event}: {exc}", throttle_duration_sec=1.0)
+            self.world.submit(kind, tuple(msg.value), stamp if stamp > 0.0 else None, self.now_s())
+        except ActuatorEventError as exc:
+            self._refused(kind, exc)
+            return
+        h.count("events")
+
+    def _refused(self, kind: str, exc: ActuatorEventError) -> None:
+        h = self.diagnostics.health
+        h.count("rejected_events")
+        h.count(f"refused_{exc.reason}")
+        # the sender's fault, not the world's: a warning, counted by exception name
+        h.error(type(exc).__name__, f"rejected actuator event {kind}: {exc}", level=Level.WARN)
+        self.get_logger().warning(f"rejected actuator event {kind}: {exc}", throttle_duration_sec=1.0)
 
     def on_ray_cast(self, request: Any, response: Any) -> Any:
         """Truth range along any ray; a zero direction is answered as no hit, never raised."""
@@ -146,15 +243,37 @@ class SimWorldNode(Node):
             response.point.x, response.point.y, response.point.z = (float(x) for x in hit)
         return response
 
+    # --- the tick -----------------------------------------------------------------------------------
     def tick(self) -> None:
-        clock_t, pose_t, twist_t, string_t, imu_t, range_t = self._msgs
-        self.sim_time_s += float(self.params["time_scale"]) / float(self.params["tick_hz"])
-        sec = int(self.sim_time_s)
-        stamp_ns = round((self.sim_time_s - sec) * 1e9)
+        """Advance sim time (clock_mode), integrate the world there applying due events at their
+        stamps, publish /clock and the truth."""
+        t0 = time.monotonic()
+        scale = float(self.params["time_scale"])
+        if self.params["clock_mode"] == "lockstep":
+            target = self.sim_time_s + scale / float(self.params["tick_hz"])
+        else:
+            target = self.sim_time_s + (t0 - self._last_wall) * scale
+        self._last_wall = t0
+        for ev in self.world.advance(target):
+            if ev.error is not None:
+                self._refused(ev.kind, ev.error)
+            elif ev.kind == "wheels" and self.world.saturated_wheel_commands > self.diagnostics.health.counters.get(
+                "saturated_wheel_commands", 0
+            ):
+                self.diagnostics.health.count("saturated_wheel_commands")
+                self.get_logger().warning(
+                    f"wheel command saturated at the servo limit to {self.world.wheels}", throttle_duration_sec=5.0
+                )
+        self.sim_time_s = target
+        self._publish()
+        self.worst_tick_s = max(self.worst_tick_s, time.monotonic() - t0)
+
+    def _publish(self) -> None:
+        clock_t, pose_t, twist_t, string_t, imu_t, range_t, _s, _l = self._msgs
         c = clock_t()
-        c.clock.sec, c.clock.nanosec = sec, min(stamp_ns, 999_999_999)
+        c.clock = _stamp(self.sim_time_s)
         self.clock_pub.publish(c)
-        b = self.world.bot(self.sim_time_s)
+        b = self.world.bot()
         ps = pose_t()
         ps.header.stamp = c.clock
         ps.header.frame_id = TERRAIN_FRAME
@@ -168,7 +287,7 @@ class SimWorldNode(Node):
         tw.twist.angular.x, tw.twist.angular.y, tw.twist.angular.z = (float(x) for x in b.w_b)
         self.twist_pub.publish(tw)
         self.phase_pub.publish(string_t(data=b.phase))
-        f, w = self.world.imu(self.sim_time_s)
+        f, w = self.world.imu()
         im = imu_t()
         im.header.stamp = c.clock
         im.header.frame_id = "bot"
@@ -184,42 +303,36 @@ class SimWorldNode(Node):
         rng_m = self.world.range_truth()
         r.range = float(rng_m) if math.isfinite(rng_m) else math.inf
         self.range_pub.publish(r)
-        self._publish_imu_samples(c.clock)
+        self._publish_imu_samples()
         self._publish_launch_truth()
 
-    def _publish_imu_samples(self, stamp: Any) -> None:
-        """Every IMU sample time k / ODR up to the present sim time, in one message."""
-        odr = float(self.params["imu_odr_hz"])
-        k_end = math.floor(self.sim_time_s * odr + 1e-9)
-        if k_end < self._imu_k:
+    def _publish_imu_samples(self) -> None:
+        k, t, f, w = self.world.take_imu_samples()
+        if k.size == 0:
             return
-        k = np.arange(self._imu_k, k_end + 1)
-        t = k / odr
-        f, w = self.world.imu_samples(t)
-        m = self._ImuSamples()
+        m = self._msgs[6]()
         m.header.stamp = _stamp(float(t[0]))
         m.header.frame_id = "bot"
         m.first_index = int(k[0])
-        m.period_s = 1.0 / odr
+        m.period_s = 1.0 / self.world.imu_odr_hz
         m.t_s = t.tolist()
         m.ax, m.ay, m.az = f[:, 0].tolist(), f[:, 1].tolist(), f[:, 2].tolist()
         m.gx, m.gy, m.gz = w[:, 0].tolist(), w[:, 1].tolist(), w[:, 2].tolist()
         self.imu_samples_pub.publish(m)
-        self._imu_k = int(k_end) + 1
 
     def _publish_launch_truth(self) -> None:
         """Latched launch truth: once the bot has left the tube, again at ignition and at touchdown."""
         rec = self.world.record
-        now = self.sim_time_s
+        now = self.world.t_s
         if rec is None or now < rec.separation_s:
             return
-        ignited = rec.ignition_s is not None and now >= rec.ignition_s
-        landed = rec.touchdown_s is not None and now >= rec.touchdown_s
-        stage = (rec.launch_count, True, ignited, landed)
+        ignited = rec.ignition_s is not None
+        landed = rec.touchdown_s is not None
+        stage = (rec.launch_count, ignited, landed)
         if stage == self._launch_stage:
             return
         self._launch_stage = stage
-        m = self._LaunchTruth()
+        m = self._msgs[7]()
         m.header.stamp = _stamp(rec.separation_s)
         m.header.frame_id = "launch"
         m.launch_count = rec.launch_count
@@ -235,28 +348,18 @@ class SimWorldNode(Node):
         q = rec.exit_attitude_launch
         m.exit_attitude.w, m.exit_attitude.x, m.exit_attitude.y, m.exit_attitude.z = (float(x) for x in q)
         m.spring_efficiency = rec.spring_efficiency
-        if ignited and rec.ignition_s is not None:
+        if rec.ignition_s is not None:
             m.ignited = True
             m.ignition_stamp = _stamp(rec.ignition_s)
             m.ignition_time_s = rec.ignition_s - rec.separation_s
-        if landed and rec.touchdown_s is not None and rec.touchdown_p is not None and rec.touchdown_v is not None:
+        if rec.touchdown_s is not None and rec.touchdown_p is not None and rec.touchdown_v is not None:
             m.landed = True
             m.touchdown_stamp = _stamp(rec.touchdown_s)
-            m.touchdown_position_m.x, m.touchdown_position_m.y, m.touchdown_position_m.z = (
-                float(x) for x in rec.touchdown_p
-            )
-            tv = rec.touchdown_v
+            tp, tv = rec.touchdown_p, rec.touchdown_v
+            m.touchdown_position_m.x, m.touchdown_position_m.y, m.touchdown_position_m.z = (float(x) for x in tp)
             m.touchdown_velocity_mps.x, m.touchdown_velocity_mps.y, m.touchdown_velocity_mps.z = (float(x) for x in tv)
             m.touchdown_speed_mps = float(np.linalg.norm(tv))
         self.launch_truth_pub.publish(m)
-
-
-def _stamp(t_s: float) -> Any:
-    """builtin_interfaces/Time of a sim time (s), rounded to the nanosecond."""
-    from builtin_interfaces.msg import Time
-
-    ns = round(t_s * 1e9)
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from speer_common.config_files import load_bot, load_launcher
 from speer_common.paths import config_dir
 from speer_common.plan import BotParams, InputError, LauncherParams
-from speer_sim.dynamics.spring_launch import SpringParams
+from speer_sim.dynamics.spring_launch import SpringParams, calibrate_losses
 
 FloatArray = NDArray[np.float64]
 
@@ -48,9 +48,18 @@ class Truth:
     launcher: LauncherParams  # true launcher mechanics
 
     def spring(self) -> SpringParams:
-        """The stroke model's spring chain for this launcher."""
+        """The stroke model's spring chain for this launcher, its friction and drag calibrated to the
+        launcher's rated spring_efficiency with this bot (spring_launch.calibrate_losses)."""
         lp = self.launcher
-        return SpringParams(lp.spring_constant_npm, lp.spring_mass_kg, lp.plate_mass_kg)
+        f_c, c_d, curve = calibrate_losses(
+            lp.spring_constant_npm,
+            lp.spring_mass_kg,
+            lp.plate_mass_kg,
+            self.bot.mass_kg,
+            lp.max_compression_m,
+            lp.spring_efficiency,
+        )
+        return SpringParams(lp.spring_constant_npm, lp.spring_mass_kg, lp.plate_mass_kg, f_c, c_d, curve)
 
     def compression_m(self, stepper_microsteps: FloatArray | float) -> FloatArray:
         """True spring compression a stepper target gives (the real cable drum, not the plan's),

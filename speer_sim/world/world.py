@@ -1,7 +1,24 @@
 """The simulated world's ground truth during a mission (pure core behind sim_world_node).
 
-Takes actuator events (elevation, preload, wheel speeds, loading attitude, release, ignition) and
-answers truth queries at any sim time: the bot's state, its true IMU signals, the rangefinder's ray.
+Takes actuator events (elevation, preload, wheel speeds, loading attitude, release, ignition, reset)
+and steps the truth forward in sim time: `submit` checks an event and queues it at its stamp,
+`advance(t)` integrates to t and applies every queued event exactly at its stamp on the way (the
+flight is stepped incrementally: dynamics/flight.FlightStepper, never re-flown from the start).
+Truth is answered at the integrated time `t_s`: the bot's state, its true IMU at every sample time
+k / imu_odr_hz passed on the way (`take_imu_samples`), the launch record, the rangefinder's ray.
+
+Event timing (EventPolicy): a stamp that is not finite or not > 0 is refused for release and
+ignition (an unstamped configuration event is applied at the integrated time), as is one behind the
+integrated state (the world never rewinds), more than max_age_s behind `now` (stale), or more than
+max_lead_s ahead of it (far future). An accepted event is applied at its stamp; one that turns out
+impossible when its time comes (ignition before separation, a second release) is refused then, with
+its reason, and changes nothing.
+
+Phases: loaded (in the wheels: spinning at the wheels' rate with this bot's slips, drawn when it is
+loaded), the stroke (latch open to separation, integrated whole when the latch opens: ~10 ms of
+CPU for ~25 ms of sim), flying, landed. The loading attitude is the attitude at tube exit
+(spin_transfer.py): in the wheels the bot spins from it, and at the latch the phase is re-based so
+that it leaves the tube with it (the launcher times the latch to the spin; the jump is that phase).
 
 Frames (spin_transfer.py): commands come in the launch frame (the loading attitude is the plan's,
 x along the launcher's azimuth); truth is answered in the terrain frame (the scenario's: terrain,
@@ -11,16 +28,18 @@ terrain-frame (q: body -> terrain), w_b body axes.
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
+from speer_sim.dynamics.flight import FlightStepper
 from speer_sim.dynamics.rigid_body import BodyState, quat_conj, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
-from speer_sim.dynamics.spring_launch import launch
+from speer_sim.dynamics.spring_launch import launch, loss_scale_for
 from speer_sim.sensors.imu_model import ImuTruth
 from speer_sim.sensors.raycast import boresight, cast_one
 from speer_sim.world import scenario
@@ -28,18 +47,47 @@ from speer_sim.world.truth import Truth
 
 FloatArray = NDArray[np.float64]
 
-
 # a wheel command above the servo's limit saturates up to this factor and is refused beyond it
 WHEEL_SATURATION_FACTOR = 2.0
+EVENTS = ("elevation", "preload", "wheels", "attitude", "release", "ignite", "reset")
+TIMED_EVENTS = ("release", "ignite")  # need a stamp: they take effect at it
 
 
 class ActuatorEventError(ValueError):
-    """An actuator event the world refuses (non-finite or out-of-range value); nothing changes."""
+    """An actuator event the world refuses (non-finite or out-of-range value, a stamp it cannot
+    apply, an event impossible at its time); nothing changes. `reason` is a short key for counting."""
+
+    def __init__(self, message: str, reason: str = "bad_value") -> None:
+        super().__init__(message)
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class EventPolicy:
+    """Which stamps the world takes (sim seconds relative to `now`, the present sim time)."""
+
+    max_age_s: float = 0.5  # behind now by more: stale, refused
+    max_lead_s: float = 120.0  # ahead of now by more: far future, refused
 
 
 def _finite(event: str, values: FloatArray | tuple[float, ...]) -> None:
     if not np.all(np.isfinite(np.asarray(values, dtype=float))):
         raise ActuatorEventError(f"{event}: non-finite value in {list(values)}")
+
+
+@dataclass(order=True)
+class _Queued:
+    stamp_s: float
+    seq: int
+    kind: str = field(compare=False)
+    values: tuple[float, ...] = field(compare=False)
+
+
+@dataclass
+class AppliedEvent:
+    kind: str
+    stamp_s: float  # the sim time it took effect (or was refused) at
+    error: ActuatorEventError | None = None
 
 
 @dataclass
@@ -55,7 +103,7 @@ class LaunchRecord:
     exit_velocity_launch_mps: FloatArray  # (3,)
     body_rate_radps: FloatArray  # (3,) body axes
     exit_attitude_launch: FloatArray  # (4,) body -> launch frame, scalar first
-    spring_efficiency: float
+    spring_efficiency: float  # the stroke's own (spring_launch.py)
     ignition_s: float | None = None  # sim time the motor ignited
     touchdown_s: float | None = None  # sim time of first terrain contact
     touchdown_p: FloatArray | None = None  # (3,) terrain frame
@@ -73,163 +121,314 @@ class BotTruth:
 
 
 class SimWorld:
-    def __init__(self, sc: scenario.Scenario, seed: int = 0, truth: Truth | None = None, noise: bool = True) -> None:
+    def __init__(
+        self,
+        sc: scenario.Scenario,
+        seed: int = 0,
+        truth: Truth | None = None,
+        noise: bool = True,
+        *,
+        imu_odr_hz: float = 1660.0,
+        policy: EventPolicy | None = None,
+        coast_step_s: float = 0.01,
+        burn_step_s: float = 0.005,
+    ) -> None:
         """truth: the real bot and launcher (default the scenario's, truth.py). noise: draw the
-        scenario's spring-efficiency and wheel-slip noise at each release (False: the truth's exact
-        efficiency and no slip, nothing drawn -- the noise-free world of Monte Carlo's Draws.none)."""
+        scenario's spring-efficiency and wheel-slip noise per bot (False: the truth's rated spring
+        and no slip, nothing drawn -- the noise-free world of Monte Carlo's Draws.none)."""
         self.sc = sc
         self.noise = bool(noise)
         self.truth = truth if truth is not None else sc.truth
         self.lp = self.truth.launcher
         self.rng = np.random.default_rng(seed)
+        self.policy = policy or EventPolicy()
+        self.imu_odr_hz = float(imu_odr_hz)
+        self.steps = (coast_step_s, burn_step_s)
         self.saturated_wheel_commands = 0
         self.launch_count = 0
+        self.t_s = 0.0  # sim time of the integrated state
+        self._queue: list[_Queued] = []
+        self._seq = itertools.count()
+        self._imu_k = 1  # next IMU sample index (t = k / odr), from the first sample after t = 0
+        self._imu_out: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = []
         self.reset()
 
+    # --- the bot in the launcher ---------------------------------------------------------------
     def reset(self) -> None:
-        """A new bot in the launcher: its stroke's efficiency and its wheel slips are drawn now
-        (noise on), so the gyro shows the slipping spin while it is still in the wheels."""
+        """A new bot in the launcher (the launcher keeps its elevation, preload and wheels only at
+        start): its stroke's loss scale and its wheel slips are drawn now (noise on)."""
         nz = self.sc.noise
-        self._eta = self.lp.spring_efficiency
+        eta = self.lp.spring_efficiency
+        self._loss_scale = 1.0
         if self.noise:
-            self._eta *= 1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel)
+            eta_run = eta * (1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel))
+            self._loss_scale = float(loss_scale_for(eta_run, self.truth.spring()))
         self._slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2) if self.noise else np.zeros(2)
-        self.record: LaunchRecord | None = None
-        self.elevation_rad = math.radians(45.0)
-        self.compression_m = 0.0
-        self.wheels = (0.0, 0.0)
+        if not hasattr(self, "elevation_rad"):
+            self.elevation_rad = math.radians(45.0)
+            self.compression_m = 0.0
+            self.wheels = (0.0, 0.0)
         self.q_load = np.array([1.0, 0.0, 0.0, 0.0])  # the loader's attitude, launch frame
-        self.release_t: float | None = None
+        self._spin_ref = (self.t_s, self._q_load_terrain())  # loaded: q(t) = q_ref exp(w (t - t_ref))
+        self.release_t: float | None = None  # separation instant (flight t = 0), sim time
+        self.latch_t: float | None = None  # latch opened, sim time
         self.ignite_t: float | None = None
-        self._flight: FlightResult | None = None
-        self._run: dict[str, FloatArray] | None = None  # the recorded flight, unpacked once per flight
+        self.stroke_s = math.nan
         self._state0: BodyState | None = None
+        self._stepper: FlightStepper | None = None
         self._imu: ImuTruth | None = None
+        self.record: LaunchRecord | None = None
 
-    # --- actuator events ---------------------------------------------------------------------
-    # Each raises ActuatorEventError (a ValueError) on a non-finite or impossible value and then
-    # leaves the world unchanged.
+    # --- events ---------------------------------------------------------------------------------
+    def submit(self, kind: str, values: tuple[float, ...], stamp_s: float | None, now_s: float) -> None:
+        """Check an event and queue it at its stamp (None: a configuration event applied at the
+        integrated time, t_s). Raises ActuatorEventError with a reason; then nothing is queued."""
+        if kind not in EVENTS:
+            raise ActuatorEventError(f"unknown event {kind!r}", "unknown_event")
+        vals = tuple(float(v) for v in values)
+        self._check_values(kind, vals)
+        if (stamp_s is None or stamp_s == 0.0) and kind not in TIMED_EVENTS:
+            stamp = self.t_s
+        else:
+            stamp = math.nan if stamp_s is None else float(stamp_s)
+            if not math.isfinite(stamp) or stamp <= 0.0:
+                raise ActuatorEventError(f"{kind}: stamp {stamp_s} is not a sim time (> 0 s): unstamped", "unstamped")
+            if stamp < self.t_s:
+                raise ActuatorEventError(
+                    f"{kind}: stamp {stamp:.6f} s is behind the world's state at {self.t_s:.6f} s (no rewind)", "past"
+                )
+            if stamp < now_s - self.policy.max_age_s:
+                raise ActuatorEventError(
+                    f"{kind}: stamp {stamp:.6f} s is more than {self.policy.max_age_s} s behind now {now_s:.6f} s",
+                    "stale",
+                )
+            if stamp > now_s + self.policy.max_lead_s:
+                raise ActuatorEventError(
+                    f"{kind}: stamp {stamp:.6f} s is more than {self.policy.max_lead_s} s ahead of now {now_s:.6f} s",
+                    "far_future",
+                )
+        heapq.heappush(self._queue, _Queued(stamp, next(self._seq), kind, vals))
+
+    def pending(self) -> int:
+        return len(self._queue)
+
+    def advance(self, t_target: float) -> list[AppliedEvent]:
+        """Integrate to sim time t_target, applying each queued event at its stamp on the way."""
+        if not math.isfinite(t_target) or t_target < self.t_s:
+            raise ValueError(f"advance to {t_target} s: behind the world's state at {self.t_s} s")
+        done: list[AppliedEvent] = []
+        while self._queue and self._queue[0].stamp_s <= t_target:
+            ev = heapq.heappop(self._queue)
+            self._integrate_to(ev.stamp_s)
+            try:
+                self._apply(ev.kind, ev.values)
+                done.append(AppliedEvent(ev.kind, ev.stamp_s))
+            except ActuatorEventError as exc:
+                done.append(AppliedEvent(ev.kind, ev.stamp_s, exc))
+        self._integrate_to(t_target)
+        return done
+
+    def _check_values(self, kind: str, v: tuple[float, ...]) -> None:
+        need = {"elevation": 1, "preload": 1, "wheels": 2, "attitude": 4}.get(kind, 0)
+        if len(v) < need:
+            raise ActuatorEventError(f"{kind}: needs {need} value(s), got {len(v)}", "missing_value")
+        if need:
+            _finite(kind, v[:need])
+        if kind == "elevation":
+            lo, hi = self.lp.min_launch_angle_rad, self.lp.max_launch_angle_rad
+            if not lo <= v[0] <= hi:
+                raise ActuatorEventError(f"elevation {v[0]} rad outside the launcher's range [{lo}, {hi}]")
+        elif kind == "preload" and not 0.0 <= v[0] <= self.lp.max_compression_m:
+            raise ActuatorEventError(f"preload {v[0]} m outside [0, {self.lp.max_compression_m}]")
+        elif kind == "wheels":
+            w_max = self.lp.wheel_max_speed_radps
+            if max(abs(v[0]), abs(v[1])) > WHEEL_SATURATION_FACTOR * w_max:
+                raise ActuatorEventError(
+                    f"wheels ({v[0]}, {v[1]}) rad/s beyond {WHEEL_SATURATION_FACTOR:g} x the servo limit {w_max} rad/s"
+                )
+        elif kind == "attitude" and float(np.linalg.norm(v[:4])) < 1e-9:
+            raise ActuatorEventError("attitude: zero quaternion")
+
+    def _apply(self, kind: str, v: tuple[float, ...]) -> None:
+        if kind == "elevation":
+            self.elevation_rad = v[0]
+        elif kind == "preload":
+            self.compression_m = v[0]
+        elif kind == "wheels":
+            self._set_wheels(v[0], v[1])
+        elif kind == "attitude":
+            q = np.array([v[3], v[0], v[1], v[2]])
+            self.q_load = q / np.linalg.norm(q)
+            self._spin_ref = (self.t_s, self._q_load_terrain())
+        elif kind == "release":
+            self._release()
+        elif kind == "ignite":
+            self._ignite()
+        elif kind == "reset":
+            self.reset()
+
+    # immediate forms (tests, Monte Carlo-like scripts): applied at the integrated time
     def set_elevation(self, rad: float) -> None:
-        """Elevation servo target; outside the launcher's angle range it is refused."""
-        _finite("elevation", (rad,))
-        lo, hi = self.lp.min_launch_angle_rad, self.lp.max_launch_angle_rad
-        if not lo <= rad <= hi:
-            raise ActuatorEventError(f"elevation {rad} rad outside the launcher's range [{lo}, {hi}]")
-        self.elevation_rad = float(rad)
+        self._now("elevation", (rad,))
 
     def set_preload(self, m: float) -> None:
-        _finite("preload", (m,))
-        if not 0.0 <= m <= self.lp.max_compression_m:
-            raise ActuatorEventError(f"preload {m} m outside [0, {self.lp.max_compression_m}]")
-        self.compression_m = float(m)
+        self._now("preload", (m,))
 
     def set_wheels(self, w0: float, w1: float) -> bool:
         """Wheel servo speeds (rad/s). The servos saturate at the truth's wheel_max_speed_radps: a
         command up to WHEEL_SATURATION_FACTOR times that is clipped to it (returns True, counted in
         saturated_wheel_commands); beyond, it is nonsense, not a servo limit, and is refused."""
-        _finite("wheels", (w0, w1))
-        w_max = self.lp.wheel_max_speed_radps
-        if max(abs(w0), abs(w1)) > WHEEL_SATURATION_FACTOR * w_max:
-            raise ActuatorEventError(
-                f"wheels ({w0}, {w1}) rad/s beyond {WHEEL_SATURATION_FACTOR:g} x the servo limit {w_max} rad/s"
-            )
-        clipped = (float(np.clip(w0, -w_max, w_max)), float(np.clip(w1, -w_max, w_max)))
-        saturated = clipped != (float(w0), float(w1))
-        self.saturated_wheel_commands += int(saturated)
-        self.wheels = clipped
-        return saturated
+        before = self.saturated_wheel_commands
+        self._now("wheels", (w0, w1))
+        return self.saturated_wheel_commands > before
 
     def load_attitude(self, q_wxyz: FloatArray) -> None:
         q = np.asarray(q_wxyz, dtype=float)
-        _finite("attitude", q)
-        norm = float(np.linalg.norm(q))
-        if norm < 1e-9:
-            raise ActuatorEventError("attitude: zero quaternion")
-        self.q_load = q / norm
+        self._now("attitude", (q[1], q[2], q[3], q[0]))
 
-    def release(self, t_now: float) -> None:
-        """Latch opens at t_now: the stroke runs (noisy efficiency unless noise is off), the bot
-        leaves the tube."""
-        if self.release_t is not None:
-            return
-        eta = self._eta
+    def release(self, t_s: float) -> None:
+        """Latch opens at sim time t_s (integrating there first)."""
+        self._at("release", t_s)
+
+    def ignite(self, t_s: float) -> None:
+        """Igniter fires at sim time t_s (integrating there first)."""
+        self._at("ignite", t_s)
+
+    def _now(self, kind: str, v: tuple[float, ...]) -> None:
+        self._check_values(kind, tuple(float(x) for x in v))
+        self._apply(kind, tuple(float(x) for x in v))
+
+    def _at(self, kind: str, t_s: float) -> None:
+        if not math.isfinite(t_s) or t_s < self.t_s:
+            raise ActuatorEventError(f"{kind} at {t_s} s: behind the world's state at {self.t_s} s", "past")
+        self._integrate_to(t_s)
+        self._apply(kind, ())
+
+    def _set_wheels(self, w0: float, w1: float) -> None:
+        w_max = self.lp.wheel_max_speed_radps
+        clipped = (float(np.clip(w0, -w_max, w_max)), float(np.clip(w1, -w_max, w_max)))
+        self.saturated_wheel_commands += int(clipped != (float(w0), float(w1)))
+        if self.latch_t is None:  # in the wheels: keep the attitude continuous, change the rate
+            self._spin_ref = (self.t_s, self._loaded_attitude(self.t_s))
+        self.wheels = clipped
+
+    def _release(self) -> None:
+        if self.latch_t is not None:
+            raise ActuatorEventError("release: the latch is already open (EVENT_RESET loads a new bot)", "released")
+        t_now = self.t_s
         st = launch(
             self.truth.spring(),
-            np.array([self.compression_m]),
-            np.array([eta]),
+            self.compression_m,
             self.elevation_rad,
             self.truth.bot.mass_kg,
             self.sc.gravity_mps2,
+            loss_scale=self._loss_scale,
             record_pulse=True,
         )
-        w_b = self._wheel_body_rate()[None, :]
+        w_b = self._wheel_body_rate()
         th, az = self.elevation_rad, self.sc.launcher_pose.azimuth_rad
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
+        self.latch_t = t_now
         self.release_t = t_now + self.stroke_s  # separation instant (flight t = 0)
-        # the loading attitude is the attitude at tube exit (spin_transfer.py), as in Monte Carlo
-        q0 = self._q_load_terrain()[None, :]
-        v = v0 * np.array([[math.cos(th) * math.cos(az), math.cos(th) * math.sin(az), math.sin(th)]])
-        self._state0 = BodyState(np.zeros((1, 3)), v, q0, w_b, np.full(1, self.truth.bot.mass_kg))
-        self._pulse = (st.pulse_t_s, st.pulse_accel_mps2[0])
+        q0 = self._q_load_terrain()
+        v = v0 * np.array([math.cos(th) * math.cos(az), math.cos(th) * math.sin(az), math.sin(th)])
+        self._state0 = BodyState(
+            np.zeros((1, 3)), v[None, :], q0[None, :], w_b[None, :], np.full(1, self.truth.bot.mass_kg)
+        )
+        self._stepper = FlightStepper(
+            self._state0,
+            self.sc.motor,
+            self.sc.gravity_mps2,
+            self.sc.terrain(),
+            bot_radius_m=self.truth.bot.radius_m,
+            coast_step_s=self.steps[0],
+            burn_step_s=self.steps[1],
+        )
+        self._imu = ImuTruth(
+            q0,
+            w_b,
+            th,
+            st.pulse_t_s,
+            st.pulse_accel_mps2[0],
+            self.stroke_s,
+            None,
+            0.0,
+            self.truth.bot.mass_kg,
+            math.inf,
+            self.sc.gravity_mps2,
+            np.zeros(3),
+            az,
+        )
         self.launch_count += 1
-        v_launch = v0 * np.array([math.cos(th), 0.0, math.sin(th)])
         self.record = LaunchRecord(
             self.launch_count,
             t_now,
             self.release_t,
             self.compression_m,
             th,
-            v_launch,
-            w_b[0].copy(),
+            v0 * np.array([math.cos(th), 0.0, math.sin(th)]),
+            w_b.copy(),
             self.q_load.copy(),
-            float(eta),
+            float(st.efficiency[0]),
         )
-        self._fly(None)
 
-    def ignite(self, t_now: float) -> None:
-        if self.release_t is None or self.ignite_t is not None:
+    def _ignite(self) -> None:
+        if self._stepper is None or self.release_t is None:
+            raise ActuatorEventError("ignite: the bot is still in the launcher (no release)", "not_launched")
+        if self.t_s < self.release_t:
+            raise ActuatorEventError(
+                f"ignite: at {self.t_s:.6f} s the bot is still in the tube (separation at {self.release_t:.6f} s)",
+                "in_tube",
+            )
+        try:
+            self._stepper.ignite(self.t_s - self.release_t)
+        except ValueError as exc:
+            raise ActuatorEventError(f"ignite: {exc}", "ignition_refused") from exc
+        self.ignite_t = self.t_s
+        assert self._imu is not None and self.record is not None
+        self._imu.curve = self.sc.motor
+        self._imu.ignition_s = self._stepper.ignition_s or 0.0
+        self.record.ignition_s = self.t_s
+
+    # --- integration ------------------------------------------------------------------------------
+    def _integrate_to(self, t: float) -> None:
+        if t <= self.t_s:
             return
-        self.ignite_t = t_now
-        self._fly(t_now - self.release_t)
-        if self.record is not None:
-            self.record.ignition_s = t_now
+        if self._stepper is not None and self.release_t is not None and t > self.release_t:
+            st = self._stepper
+            was_touched = st.touched
+            st.advance_to(t - self.release_t)
+            if st.touched and not was_touched:
+                assert self._imu is not None and self.record is not None
+                self._imu.touchdown_s = st.touchdown_s
+                self.record.touchdown_s = self.release_t + st.touchdown_s
+                self.record.touchdown_p = st.s.p[0].copy()
+                self.record.touchdown_v = st.s.v[0].copy()
+        self._sample_imu(self.t_s, t)
+        self.t_s = t
 
-    def _fly(self, ignition_s: float | None) -> None:
-        assert self._state0 is not None
-        curve = self.sc.motor if ignition_s is not None else None
-        t_i = max(ignition_s or 0.0, 0.0)
-        self._flight = fly(
-            self._state0,
-            np.array([t_i]),
-            curve,
-            self.sc.gravity_mps2,
-            self.sc.terrain(),
-            FlightConfig(record=True, coast_step_s=0.01, burn_step_s=0.005),
-            bot_radius_m=self.truth.bot.radius_m,
-        )
-        assert self._flight.trajectory is not None
-        self._run = self._flight.trajectory.run(0)
-        if self.record is not None and self.release_t is not None and bool(self._flight.touched[0]):
-            self.record.touchdown_s = self.release_t + float(self._flight.t_s[0])
-            self.record.touchdown_p = self._flight.p[0].copy()
-            self.record.touchdown_v = self._flight.v[0].copy()
-        self._imu = ImuTruth(
-            self._state0.q[0],
-            self._state0.w_b[0],
-            self.elevation_rad,
-            self._pulse[0],
-            self._pulse[1],
-            self.stroke_s,
-            curve,
-            t_i,
-            self.truth.bot.mass_kg,
-            float(self._flight.t_s[0]),
-            self.sc.gravity_mps2,
-            np.zeros(3),
-            self.sc.launcher_pose.azimuth_rad,
-        )
+    def _sample_imu(self, t0: float, t1: float) -> None:
+        """True IMU at every sample time k / odr in (t0, t1] (no event inside the interval)."""
+        odr = self.imu_odr_hz
+        k_end = math.floor(t1 * odr + 1e-9)
+        if k_end < self._imu_k:
+            return
+        k = np.arange(self._imu_k, k_end + 1)
+        t = k / odr
+        self._imu_k = int(k_end) + 1
+        f, w = self.imu_samples(t)
+        self._imu_out.append((k.astype(float), t, f, w))
 
+    def take_imu_samples(self) -> tuple[NDArray[np.int64], FloatArray, FloatArray, FloatArray]:
+        """Every IMU sample integrated since the last call: (k, t (N,), f (N, 3), w (N, 3))."""
+        if not self._imu_out:
+            return np.zeros(0, np.int64), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        k, t, f, w = (np.concatenate([x[i] for x in self._imu_out]) for i in range(4))
+        self._imu_out.clear()
+        return k.astype(np.int64), t, f, w
+
+    # --- truth at the integrated time -------------------------------------------------------------
     def _wheel_body_rate(self) -> FloatArray:
         """Body rate (3,) the wheels give the bot now, with this bot's slips."""
         r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
@@ -239,44 +438,39 @@ class SimWorld:
         """The loading attitude (a launch-frame command) in the terrain frame."""
         return quat_mul(launch_to_terrain(self.sc.launcher_pose.azimuth_rad)[None, :], self.q_load[None, :])[0]
 
-    # --- truth queries -----------------------------------------------------------------------
-    def bot(self, t_now: float) -> BotTruth:
-        if self.release_t is None or self._flight is None or self._state0 is None:
-            # in the wheels, latch closed: the loader's attitude (the spin phase before the latch
-            # opens is not modelled: the launcher times the latch to it)
-            w = self._wheel_body_rate()
-            return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), self._q_load_terrain(), w)
-        if t_now < self.release_t:  # in the stroke (or before it): spinning up to the exit attitude
-            s0 = self._state0
-            q = quat_mul(s0.q, quat_exp(s0.w_b * (t_now - self.release_t)))[0]
-            return BotTruth(t_now, "loaded", np.zeros(3), np.zeros(3), q, s0.w_b[0].copy())
-        tf = t_now - self.release_t
-        fr = self._flight
-        if tf >= fr.t_s[0]:
-            return BotTruth(t_now, "landed", fr.p[0].copy(), np.zeros(3), fr.q[0].copy(), np.zeros(3))
-        run = self._run
-        assert run is not None
-        k = int(np.clip(np.searchsorted(run["t"], tf) - 1, 0, run["t"].size - 2))
-        t0, t1 = run["t"][k], run["t"][k + 1]
-        u = (tf - t0) / max(t1 - t0, 1e-12)
-        p = (1 - u) * run["p"][k] + u * run["p"][k + 1]
-        v = (1 - u) * run["v"][k] + u * run["v"][k + 1]
-        assert self._state0 is not None
-        q = quat_mul(self._state0.q, quat_exp(self._state0.w_b * tf))[0]
-        return BotTruth(t_now, "flying", p, v, q, self._state0.w_b[0].copy())
+    def _loaded_attitude(self, t: FloatArray | float) -> FloatArray:
+        t_ref, q_ref = self._spin_ref
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        w = self._wheel_body_rate()
+        return quat_mul(np.broadcast_to(q_ref, (tt.size, 4)), quat_exp(w[None, :] * (tt - t_ref)[:, None]))
 
-    def imu(self, t_now: float) -> tuple[FloatArray, FloatArray]:
-        f, w = self.imu_samples(np.array([t_now]))
+    def bot(self) -> BotTruth:
+        """The bot at the integrated time t_s."""
+        t = self.t_s
+        if self.release_t is None or self._stepper is None or self._state0 is None:
+            return BotTruth(t, "loaded", np.zeros(3), np.zeros(3), self._loaded_attitude(t)[0], self._wheel_body_rate())
+        s0 = self._state0
+        if t < self.release_t:  # in the stroke: spinning up to the exit attitude
+            q = quat_mul(s0.q, quat_exp(s0.w_b * (t - self.release_t)))[0]
+            return BotTruth(t, "loaded", np.zeros(3), np.zeros(3), q, s0.w_b[0].copy())
+        st = self._stepper
+        if st.touched:
+            return BotTruth(t, "landed", st.s.p[0].copy(), np.zeros(3), st.s.q[0].copy(), np.zeros(3))
+        return BotTruth(t, "flying", st.s.p[0].copy(), st.s.v[0].copy(), st.s.q[0].copy(), s0.w_b[0].copy())
+
+    def imu(self) -> tuple[FloatArray, FloatArray]:
+        """True specific force and body rate (3,) at the integrated time."""
+        f, w = self.imu_samples(np.array([self.t_s]))
         return f[0], w[0]
 
     def imu_samples(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """True specific force and body rate (N, 3), body axes, at sim times t (N,)."""
+        """True specific force and body rate (N, 3), body axes, at sim times t (N,) not ahead of the
+        integrated state (and, in the wheels, not before the last wheel or attitude change)."""
         t = np.asarray(t, dtype=float)
         if self._imu is None or self.release_t is None:
-            b = self.bot(float(t[0]) if t.size else 0.0)
-            up = np.array([0.0, 0.0, self.sc.gravity_mps2])
-            f = quat_rotate(quat_conj(b.q[None, :]), up[None, :])[0]
-            return np.tile(f, (t.size, 1)), np.tile(b.w_b, (t.size, 1))
+            q = self._loaded_attitude(t)
+            up = np.broadcast_to(np.array([0.0, 0.0, self.sc.gravity_mps2]), (t.size, 3))
+            return quat_rotate(quat_conj(q), up), np.tile(self._wheel_body_rate(), (t.size, 1))
         return self._imu.sample(t - self.release_t)
 
     def cast(self, origin: FloatArray, direction: FloatArray, max_range_m: float) -> float:
