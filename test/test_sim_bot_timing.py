@@ -83,11 +83,19 @@ def test_a_stroke_too_weak_to_detect_never_ignites() -> None:
 
 
 def test_ignition_counts_from_the_detected_exit_plus_the_correction_hook() -> None:
-    det, _ = _detect(4, 1660.0)
-    t = ignition_after_exit_s(np.full(4, 8.0), det)
-    assert np.allclose(t, 8.0 + det.exit_error_s)
-    corrected = ignition_after_exit_s(np.full(4, 8.0), det, lambda d: np.full(4, 0.002))
-    assert np.allclose(corrected, t + 0.002)
+    """The bot can only start its clock on one of its own IMU samples: counted back from the latch,
+    ignition - 8 s (and - 2 ms with the correction) falls on that run's sample grid (phase + k) / ODR;
+    and physically near the true separation: the push falls through 10 m/s^2 ~0.8 ms before it, the
+    sample period adds up to 0.6 ms."""
+    n, odr = 8, 1660.0
+    det, stroke = _detect(n, odr)
+    phase = np.linspace(0.0, 1.0, n, endpoint=False)
+    for corr in (None, 0.002):
+        hook = None if corr is None else (lambda d, c=corr: np.full(n, c))
+        t = ignition_after_exit_s(np.full(n, 8.0), det, hook)
+        k = (t + stroke - 8.0 - (corr or 0.0)) * odr - phase  # samples since the latch opened
+        np.testing.assert_allclose(k, np.round(k), atol=1e-6)
+        assert np.all((t - 8.0 - (corr or 0.0) > -1.0e-3) & (t - 8.0 - (corr or 0.0) < 0.6e-3))
 
 
 def test_monte_carlo_reports_the_bot_clock() -> None:

@@ -46,8 +46,13 @@ def test_sim_world_node_clock_events_truth(ros_context: Any, executor: Any, make
         lambda: node.world.compression_m == pytest.approx(0.05) and node.world.wheels == (9.0, 3.0),
         what="events applied",
     )
-    send(ActuatorEvent.EVENT_RELEASE, [])
-    spin_until(lambda: any(p.data == "flying" for p in got["phase"]), what="bot flying")
+    c = got["clock"][-1].clock
+    release = ActuatorEvent(event=ActuatorEvent.EVENT_RELEASE)
+    release.header.stamp.sec, release.header.stamp.nanosec = c.sec + 1, c.nanosec  # 1 s ahead: queued
+    pub.publish(release)
+    spin_until(lambda: any(p.data == "flying" for p in got["phase"]), timeout_s=10.0, what="bot flying")
+    assert node.world.record is not None
+    assert node.world.record.release_s == pytest.approx(c.sec + 1 + c.nanosec * 1e-9, abs=1e-9)
     spin_until(lambda: got["pose"][-1].pose.position.x > 0.5, what="bot moving toward the pit")
     # free fall: zero specific force while flying (after the stroke)
     spin_until(
@@ -107,7 +112,8 @@ def test_sim_world_rejects_non_finite_events_and_counts_them(ros_context: Any) -
         assert node.world.elevation_rad == el0 and node.world.wheels == (0.0, 0.0)
         h = node.diagnostics.health
         assert h.counters["rejected_events"] == 3
-        assert h.errors["ActuatorEventError"] == 2 and h.errors["IndexError"] == 1
+        assert h.errors["ActuatorEventError"] == 3
+        assert h.counters["refused_bad_value"] == 2 and h.counters["refused_missing_value"] == 1
         assert h.level == Level.WARN
         node.on_event(ActuatorEvent(event=ActuatorEvent.EVENT_SET_WHEELS, value=[9.0, 3.0]))
         assert node.world.wheels == (9.0, 3.0) and h.counters["events"] == 1
@@ -138,10 +144,13 @@ def test_sim_world_refuses_absurd_actuator_values_and_saturates_the_wheels(ros_c
         assert node.world.wheels == (w_max, -3.0)
         assert h.counters["saturated_wheel_commands"] == 1 and node.world.saturated_wheel_commands == 1
         node.on_event(e(event=e.EVENT_SET_PRELOAD, value=[0.05]))
-        node.on_event(e(event=e.EVENT_RELEASE, value=[]))
-        b = node.world.bot(node.sim_time_s + 1.0)
+        release = e(event=e.EVENT_RELEASE, value=[])
+        release.header.stamp.nanosec = 100_000_000  # 0.1 s
+        node.on_event(release)
+        node.world.advance(1.2)
+        b = node.world.bot()
         assert b.phase == "flying"
-        f, w = node.world.imu(node.sim_time_s + 1.0)
+        f, w = node.world.imu()
         assert np.all(np.isfinite(np.concatenate([b.p, b.v, b.q, f, w])))
         assert float(np.linalg.norm(b.w_b)) == pytest.approx(
             math.hypot(w_max, 3.0) * node.world.lp.wheel_radius_m / node.world.truth.bot.radius_m, rel=0.1

@@ -1,13 +1,15 @@
-"""The noise-free world flies a plan as the noise-free Monte Carlo does: one physics on both paths.
+"""The noise-free world flies a plan as the noise-free Monte Carlo does, and its flight obeys
+momentum and energy laws checked by an independent quadrature.
 
-The world's release always drew spring-efficiency and wheel-slip noise; the nominal 40 m plan then
-landed at ~2.1 m/s in the world (seed 3) against ~0.1 m/s in the noise-free Monte Carlo, and
-nothing showed that the gap was only noise. With noise=False both paths fly the same initial state
-through the same flight core (flight.fly); the world only integrates on finer steps (0.01 / 0.005 s,
-recorded for the node) than Monte Carlo's default (0.05 / 0.01 s), which moves touchdown by ~1e-7
-m/s here. The tolerances (5 mm/s, 5 mm) are therefore a wide margin over the integrator and still
-far below what any model difference shows: a 0.2 per mille slower stroke moves this knife-edge
-plan's touchdown by ~0.3 m/s (test_sim_montecarlo), the bot clock's 0.6 ms by ~0.3 m/s too.
+The world steps one bot incrementally (flight.FlightStepper, on a grid cut by the ticks and the
+events); Monte Carlo flies batches (flight.fly). Both share the RK4 step, so agreement between them
+is a consistency check, not proof: the proof is the laws. Between separation and ignition the
+coast keeps 1/2 v^2 + g z; over the burn the velocity gained is gravity plus the thrust integral
+int T(tau)/m(tau) b_z(tau) dtau, here from the .eng data with scipy's quad and scipy's rotations
+(b_z(t) = R0 exp([w_b t]) z for the torque-free sphere), not from the simulator's code. The
+tolerances (5 mm/s, 5 mm) between world and Monte Carlo are a wide margin over the grids and far
+below a model difference: a 0.2 per mille slower stroke moves this knife-edge plan's touchdown by
+~0.3 m/s, the bot clock's 0.6 ms by ~0.3 m/s too.
 """
 
 from __future__ import annotations
@@ -16,7 +18,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
+from scipy.spatial.transform import Rotation
 
+from speer_common.motor import load_motor
+from speer_common.paths import config_dir
 from speer_sim.campaign import montecarlo as mc
 from speer_sim.world import scenario
 from speer_sim.world.bot_timing import LaunchDetection
@@ -44,9 +50,9 @@ def _fly_in_world(sc: scenario.Scenario, plan: Any, ignition_after_exit_s: float
     w.set_preload(float(sc.truth.compression_m(plan.stepper_target_microsteps)))
     w.set_wheels(*plan.wheel_speeds_radps)
     w.load_attitude(mc.plan_loading_attitude(plan))
-    w.release(0.0)
+    w.release(0.1)
     assert w.release_t is not None
-    w.ignite(w.release_t + ignition_after_exit_s)
+    w.submit("ignite", (), w.release_t + ignition_after_exit_s, now_s=w.t_s)
     return w
 
 
@@ -55,10 +61,11 @@ def _perfect_clock(det: LaunchDetection) -> np.ndarray:
 
 
 def _touchdown(w: SimWorld) -> tuple[float, np.ndarray]:
-    assert w._flight is not None and bool(w._flight.touched[0])
-    end = w.bot(1e3)
-    assert end.phase == "landed"
-    return float(w._flight.speed_mps[0]), end.p
+    w.advance(w.t_s + 200.0)
+    rec = w.record
+    assert rec is not None and rec.touchdown_v is not None and rec.touchdown_p is not None
+    assert w.bot().phase == "landed"
+    return float(np.linalg.norm(rec.touchdown_v)), rec.touchdown_p
 
 
 @pytest.mark.parametrize("seed", [0, 3])
@@ -68,16 +75,62 @@ def test_noise_free_world_lands_where_and_as_the_noise_free_monte_carlo(nominal,
     b = mc.fly_plans(sc, [plan], mc.Draws.none(1), correction=_perfect_clock)
     assert b.result.ignition_s[0] == pytest.approx(plan.ignition_time_s, abs=1e-12)
     w = _fly_in_world(sc, plan, plan.ignition_time_s, seed=seed, noise=False)
-    speed, p = _touchdown(w)
     assert w._state0 is not None
     assert float(np.linalg.norm(w._state0.v[0])) == pytest.approx(b.launch_speed_mps[0], rel=1e-12)
     np.testing.assert_allclose(w._state0.q[0], b.exit_attitude[0], atol=1e-12)
+    speed, p = _touchdown(w)
     assert speed == pytest.approx(b.touchdown_speed_mps[0], abs=SPEED_TOL_MPS)
     np.testing.assert_allclose(p, b.result.p[0], atol=POINT_TOL_M)
 
 
+def test_the_world_flight_keeps_energy_in_the_coast_and_momentum_in_the_burn(nominal) -> None:  # type: ignore[no-untyped-def]
+    sc, plan = nominal
+    w = _fly_in_world(sc, plan, plan.ignition_time_s, noise=False)
+    assert w.release_t is not None and w._state0 is not None
+    g = sc.gravity_mps2
+    s0 = w._state0
+    t_ign = w.release_t + plan.ignition_time_s
+    for dt in (0.3, 2.0, plan.ignition_time_s):  # coast: 1/2 v^2 + g z is the exit's 1/2 v0^2
+        w.advance(w.release_t + dt)
+        b = w.bot()
+        assert 0.5 * b.v @ b.v + g * b.p[2] == pytest.approx(0.5 * float(s0.v[0] @ s0.v[0]), rel=1e-12)
+    v_ign = w.bot().v.copy()
+    burn_s = 1.0  # the plan touches down before burn-out: check the first second
+    w.advance(t_ign + burn_s)
+    dv = w.bot().v - v_ign - np.array([0.0, 0.0, -g]) * burn_s
+    motor = load_motor(sc.motor.name, config_dir() / "motors")
+    t_k, f_k = np.asarray(motor.times_s), np.asarray(motor.thrusts_n)
+    total = float(np.trapezoid(f_k, t_k))
+
+    def impulse(tau: float) -> float:  # delivered by tau: the linear pieces' exact integral
+        keep = t_k <= tau
+        tt = np.append(t_k[keep], tau)
+        return float(np.trapezoid(np.interp(tt, t_k, f_k), tt))
+
+    m0 = sc.truth.bot.mass_kg
+    r0 = Rotation.from_quat(np.roll(s0.q[0], -1))  # scipy is scalar-last
+    w_b = s0.w_b[0]
+
+    def accel(t: float, axis: int, late: float) -> float:
+        tau = t - late  # since ignition
+        if tau < 0.0:
+            return 0.0
+        mass = m0 - motor.propellant_mass_kg * impulse(tau) / total
+        b_z = (r0 * Rotation.from_rotvec(w_b * (plan.ignition_time_s + t))).apply([0.0, 0.0, 1.0])
+        return float(np.interp(tau, t_k, f_k)) / mass * float(b_z[axis])
+
+    def law(late: float) -> np.ndarray:
+        knots = [float(t) + late for t in t_k if 0.0 < t + late < burn_s] + [late]
+        return np.array([quad(accel, 0.0, burn_s, args=(i, late), points=knots, limit=400)[0] for i in range(3)])
+
+    expect = law(0.0)
+    np.testing.assert_allclose(dv, expect, atol=2e-5)
+    # counterfactual: the same law for an ignition 0.1 ms later misses by far more
+    assert float(np.linalg.norm(dv - law(1e-4))) > 20.0 * float(np.linalg.norm(dv - expect))
+
+
 def test_the_bot_clock_is_the_rest_of_the_gap(nominal) -> None:  # type: ignore[no-untyped-def]
-    """Monte Carlo's default bot ignites on its own IMU clock (~0.6 ms early, bot_timing.py); fed
+    """Monte Carlo's default bot ignites on its own IMU clock (~0.5 ms early, bot_timing.py); fed
     that ignition time, the noise-free world lands as that Monte Carlo run does too."""
     sc, plan = nominal
     b = mc.fly_plans(sc, [plan], mc.Draws.none(1))
@@ -89,15 +142,23 @@ def test_the_bot_clock_is_the_rest_of_the_gap(nominal) -> None:  # type: ignore[
 
 
 def test_noise_is_on_by_default_and_only_noise_moves_the_world(nominal) -> None:  # type: ignore[no-untyped-def]
-    """The default world still draws its noise (seed 3: the colleague's hard landing); without it
-    the seed changes nothing."""
+    """The default world draws each bot's spring losses and wheel slips (its stroke and its spin
+    differ from the noise-free world's, and so does its landing); without noise the seed changes
+    nothing."""
     sc, plan = nominal
-    noisy, _ = _touchdown(_fly_in_world(sc, plan, plan.ignition_time_s, seed=3))
-    quiet3, p3 = _touchdown(_fly_in_world(sc, plan, plan.ignition_time_s, seed=3, noise=False))
-    quiet7, p7 = _touchdown(_fly_in_world(sc, plan, plan.ignition_time_s, seed=7, noise=False))
+    noisy = _fly_in_world(sc, plan, plan.ignition_time_s, seed=3)
+    quiet3 = _fly_in_world(sc, plan, plan.ignition_time_s, seed=3, noise=False)
+    quiet7 = _fly_in_world(sc, plan, plan.ignition_time_s, seed=7, noise=False)
     assert SimWorld(sc).noise is True
-    assert noisy > 1.0 > quiet3
-    assert quiet7 == quiet3 and np.array_equal(p7, p3)
+    rn, rq = noisy.record, quiet3.record
+    assert rn is not None and rq is not None
+    assert abs(rn.spring_efficiency - rq.spring_efficiency) > 1e-4
+    assert not np.allclose(rn.body_rate_radps, rq.body_rate_radps, rtol=1e-4)
+    v_noisy, _ = _touchdown(noisy)
+    v3, p3 = _touchdown(quiet3)
+    v7, p7 = _touchdown(quiet7)
+    assert abs(v_noisy - v3) > 0.01
+    assert v7 == v3 and np.array_equal(p7, p3)
 
 
 def test_sim_world_node_noise_parameter(ros_context: Any) -> None:

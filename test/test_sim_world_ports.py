@@ -38,7 +38,10 @@ def test_imu_samples_and_launch_truth(ros_context: Any, executor: Any, make_node
     spin_until(lambda: node.world.wheels == wheels and node.world.compression_m == x, timeout_s=20.0, what="set")
     t_set = node.sim_time_s
     spin_until(lambda: samples[-1].t_s[-1] > t_set + 0.05, timeout_s=20.0, what="loaded samples")
-    pub.publish(ActuatorEvent(event=ActuatorEvent.EVENT_RELEASE, value=[]))
+    release = ActuatorEvent(event=ActuatorEvent.EVENT_RELEASE)
+    t_rel = node.sim_time_s + 0.3  # ahead of the world: applied at exactly this stamp
+    release.header.stamp.sec, release.header.stamp.nanosec = int(t_rel), round((t_rel % 1.0) * 1e9)
+    pub.publish(release)
     spin_until(lambda: node.world.record is not None, timeout_s=20.0, what="release")
     rec = node.world.record
     assert rec is not None

@@ -151,6 +151,7 @@ class SimWorldNode(Node):
         self.diagnostics.health.ok(f"scenario {sc.name}")
         self.sim_time_s = 0.0
         self.worst_tick_s = 0.0
+        self._saturated_seen = 0
         self._last_wall = time.monotonic()
         self._Event = ActuatorEvent
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
@@ -220,6 +221,17 @@ class SimWorldNode(Node):
             self._refused(kind, exc)
             return
         h.count("events")
+        self._count_saturation()
+
+    def _count_saturation(self) -> None:
+        """Wheel commands the world clipped at the servo limit since the last look: counted, warned."""
+        n = self.world.saturated_wheel_commands - self._saturated_seen
+        if n > 0:
+            self._saturated_seen += n
+            self.diagnostics.health.count("saturated_wheel_commands", n)
+            self.get_logger().warning(
+                f"wheel command saturated at the servo limit to {self.world.wheels}", throttle_duration_sec=5.0
+            )
 
     def _refused(self, kind: str, exc: ActuatorEventError) -> None:
         h = self.diagnostics.health
@@ -257,13 +269,7 @@ class SimWorldNode(Node):
         for ev in self.world.advance(target):
             if ev.error is not None:
                 self._refused(ev.kind, ev.error)
-            elif ev.kind == "wheels" and self.world.saturated_wheel_commands > self.diagnostics.health.counters.get(
-                "saturated_wheel_commands", 0
-            ):
-                self.diagnostics.health.count("saturated_wheel_commands")
-                self.get_logger().warning(
-                    f"wheel command saturated at the servo limit to {self.world.wheels}", throttle_duration_sec=5.0
-                )
+        self._count_saturation()
         self.sim_time_s = target
         self._publish()
         self.worst_tick_s = max(self.worst_tick_s, time.monotonic() - t0)

@@ -159,10 +159,10 @@ class SimWorld:
         start): its stroke's loss scale and its wheel slips are drawn now (noise on)."""
         nz = self.sc.noise
         eta = self.lp.spring_efficiency
-        self._loss_scale = 1.0
         if self.noise:
-            eta_run = eta * (1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel))
-            self._loss_scale = float(loss_scale_for(eta_run, self.truth.spring()))
+            eta *= 1.0 + self.rng.normal(0.0, nz.spring_efficiency_rel)
+        # as Monte Carlo maps its draw (the rated efficiency: the calibration's own scale, ~1)
+        self._loss_scale = float(loss_scale_for(eta, self.truth.spring()))
         self._slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2) if self.noise else np.zeros(2)
         if not hasattr(self, "elevation_rad"):
             self.elevation_rad = math.radians(45.0)
@@ -181,14 +181,16 @@ class SimWorld:
 
     # --- events ---------------------------------------------------------------------------------
     def submit(self, kind: str, values: tuple[float, ...], stamp_s: float | None, now_s: float) -> None:
-        """Check an event and queue it at its stamp (None: a configuration event applied at the
-        integrated time, t_s). Raises ActuatorEventError with a reason; then nothing is queued."""
+        """Check an event and queue it at its stamp (None or 0: a configuration event applied at
+        once, at the integrated time t_s). Raises ActuatorEventError with a reason; then nothing is
+        queued."""
         if kind not in EVENTS:
             raise ActuatorEventError(f"unknown event {kind!r}", "unknown_event")
         vals = tuple(float(v) for v in values)
         self._check_values(kind, vals)
         if (stamp_s is None or stamp_s == 0.0) and kind not in TIMED_EVENTS:
-            stamp = self.t_s
+            self._apply(kind, vals)  # at the integrated time, now
+            return
         else:
             stamp = math.nan if stamp_s is None else float(stamp_s)
             if not math.isfinite(stamp) or stamp <= 0.0:
