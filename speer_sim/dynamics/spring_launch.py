@@ -21,11 +21,14 @@ slow it first). Integrated with RK4 across N runs at once; nothing here uses the
 balance.
 
 Calibration (`calibrate_losses`, run per hardware truth, cached): on a level bench with the true bot,
-friction and drag share the loss equally at the middle of the bench range, and their common scale is
-solved so that the mean of the stroke's own efficiency over the bench compressions
+friction and drag share the loss about equally at the middle of the bench range, and their common
+scale is solved so that the mean of the stroke's own efficiency over the bench compressions
 (BENCH_COMPRESSION_FRACTIONS of max_compression_m: 3 to 8 cm on the PC105) equals the rated
-`spring_efficiency` of config/launcher.yaml (0.92: F_c = 1.7 N, c = 0.40 N s^2/m^2; the efficiency
-then runs 0.913 at 3 cm, 0.922 near 5 cm, 0.919 at 8 cm).
+`spring_efficiency` of config/launcher.yaml. For 0.92: F_c = 4.6 N, c = 0.59 N s^2/m^2; the
+efficiency then runs 0.909 at 3 cm, 0.924 at 5-6 cm, 0.921 at 8 cm, 0.914 at 10 cm. The same
+calibration tabulates the bench-mean efficiency against a loss scale (0 to 3), so a drawn
+efficiency (Monte Carlo's 3 % 1-sigma, world.py's per-bot draw) becomes the loss scale that gives
+it (`loss_scale_for`), exact in the bench mean.
 """
 
 from __future__ import annotations

@@ -134,6 +134,7 @@ class SimWorldNode(Node):
         if bool(self.get_parameter("use_sim_time").value):
             raise StartupError("sim_world publishes /clock itself: start it without use_sim_time:=true")
         self.params = declare(self, PARAMS)
+        self.add_pre_set_parameters_callback(self._before_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         try:
@@ -173,24 +174,31 @@ class SimWorldNode(Node):
     def _policy(self) -> EventPolicy:
         return EventPolicy(float(self.params["max_event_age_s"]), float(self.params["max_event_lead_s"]))
 
-    def _on_set_parameters(self, params: list[Any]) -> Any:
-        """Count refused sets on /diagnostics (declare()'s own check gives the reason); refuse turning
-        use_sim_time on."""
-        from rcl_interfaces.msg import SetParametersResult
-
+    def _before_set_parameters(self, params: list[Any]) -> list[Any]:
+        """Count and log every set that will be refused (out of range, wrong type: rclpy's descriptor
+        or declare()'s check refuses it after this, with the reason); the list passes unchanged."""
         specs = {s.name: s for s in PARAMS}
         for p in params:
-            reason = None
+            reason = validate(specs[p.name], p.value) if p.name in specs else None
+            if reason:
+                self._count_refused_set(reason)
+        return params
+
+    def _on_set_parameters(self, params: list[Any]) -> Any:
+        """Refuse turning use_sim_time on: this node is the clock."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        for p in params:
             if p.name == "use_sim_time" and bool(p.value):
                 reason = "sim_world publishes /clock itself: use_sim_time must stay false"
-            elif p.name in specs:
-                reason = validate(specs[p.name], p.value)
-            if reason:
-                self.diagnostics.health.count("refused_parameter_sets")
-                self.diagnostics.health.error("ParameterRangeError", reason, level=Level.WARN)
-                self.get_logger().warning(f"refused parameter set: {reason}", throttle_duration_sec=1.0)
+                self._count_refused_set(reason)
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
+
+    def _count_refused_set(self, reason: str) -> None:
+        self.diagnostics.health.count("refused_parameter_sets")
+        self.diagnostics.health.error("ParameterRangeError", reason, level=Level.WARN)
+        self.get_logger().warning(f"refused parameter set: {reason}", throttle_duration_sec=1.0)
 
     def _after_set_parameters(self, params: list[Any]) -> None:
         names = {p.name for p in params}

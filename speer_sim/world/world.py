@@ -15,8 +15,8 @@ impossible when its time comes (ignition before separation, a second release) is
 its reason, and changes nothing.
 
 Phases: loaded (in the wheels: spinning at the wheels' rate with this bot's slips, drawn when it is
-loaded), the stroke (latch open to separation, integrated whole when the latch opens: ~10 ms of
-CPU for ~25 ms of sim), flying, landed. The loading attitude is the attitude at tube exit
+loaded), the stroke (latch open to separation, integrated whole when the latch opens: 5-20 ms
+of CPU for ~25 ms of sim, bench/bench_sim_world.py), flying, landed. The loading attitude is the attitude at tube exit
 (spin_transfer.py): in the wheels the bot spins from it, and at the latch the phase is re-based so
 that it leaves the tube with it (the launcher times the latch to the spin; the jump is that phase).
 
@@ -130,12 +130,14 @@ class SimWorld:
         *,
         imu_odr_hz: float = 1660.0,
         policy: EventPolicy | None = None,
-        coast_step_s: float = 0.01,
-        burn_step_s: float = 0.005,
+        coast_step_s: float = 0.05,
+        burn_step_s: float = 0.01,
     ) -> None:
         """truth: the real bot and launcher (default the scenario's, truth.py). noise: draw the
         scenario's spring-efficiency and wheel-slip noise per bot (False: the truth's rated spring
-        and no slip, nothing drawn -- the noise-free world of Monte Carlo's Draws.none)."""
+        and no slip, nothing drawn -- the noise-free world of Monte Carlo's Draws.none).
+        coast_step_s, burn_step_s: the flight's RK4 steps, Monte Carlo's FlightConfig defaults (the
+        coast is exact at any step under constant gravity; ticks and events cut steps shorter)."""
         self.sc = sc
         self.noise = bool(noise)
         self.truth = truth if truth is not None else sc.truth
@@ -191,24 +193,22 @@ class SimWorld:
         if (stamp_s is None or stamp_s == 0.0) and kind not in TIMED_EVENTS:
             self._apply(kind, vals)  # at the integrated time, now
             return
-        else:
-            stamp = math.nan if stamp_s is None else float(stamp_s)
-            if not math.isfinite(stamp) or stamp <= 0.0:
-                raise ActuatorEventError(f"{kind}: stamp {stamp_s} is not a sim time (> 0 s): unstamped", "unstamped")
-            if stamp < self.t_s:
-                raise ActuatorEventError(
-                    f"{kind}: stamp {stamp:.6f} s is behind the world's state at {self.t_s:.6f} s (no rewind)", "past"
-                )
-            if stamp < now_s - self.policy.max_age_s:
-                raise ActuatorEventError(
-                    f"{kind}: stamp {stamp:.6f} s is more than {self.policy.max_age_s} s behind now {now_s:.6f} s",
-                    "stale",
-                )
-            if stamp > now_s + self.policy.max_lead_s:
-                raise ActuatorEventError(
-                    f"{kind}: stamp {stamp:.6f} s is more than {self.policy.max_lead_s} s ahead of now {now_s:.6f} s",
-                    "far_future",
-                )
+        stamp = math.nan if stamp_s is None else float(stamp_s)
+        if not math.isfinite(stamp) or stamp <= 0.0:
+            raise ActuatorEventError(f"{kind}: stamp {stamp_s} is not a sim time (> 0 s): unstamped", "unstamped")
+        if stamp < self.t_s:
+            raise ActuatorEventError(
+                f"{kind}: stamp {stamp:.6f} s is behind the world's state at {self.t_s:.6f} s (no rewind)", "past"
+            )
+        if stamp < now_s - self.policy.max_age_s:
+            raise ActuatorEventError(
+                f"{kind}: stamp {stamp:.6f} s is more than {self.policy.max_age_s} s behind now {now_s:.6f} s", "stale"
+            )
+        if stamp > now_s + self.policy.max_lead_s:
+            raise ActuatorEventError(
+                f"{kind}: stamp {stamp:.6f} s is more than {self.policy.max_lead_s} s ahead of now {now_s:.6f} s",
+                "far_future",
+            )
         heapq.heappush(self._queue, _Queued(stamp, next(self._seq), kind, vals))
 
     def pending(self) -> int:
