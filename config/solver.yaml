@@ -4,8 +4,8 @@ trajectory_solver:
     model: finite                  # finite | impulsive | paper
     motor: D12                     # name in config/motors/ or a path to a .eng file
     gravity_mps2: 1.62             # Moon (paper: 1.62 in the text, 1.625 in its notation table)
-    auto_angle: true               # the solver picks the angle (least arrival-time sensitivity that clears the lip)
-    launch_angle_rad: 0.7854       # used when auto_angle is false (45 deg); within the launcher file's min/max
+    auto_angle: true               # landing_site previews: the solver picks the angle (`solve` requests carry their own)
+    launch_angle_rad: 0.7854       # landing_site previews when auto_angle is false (45 deg); within the launcher's min/max
     scenario: ""                   # name in config/scenarios/ or a path to a scenario YAML; its geometry: is the pit
     launcher_config: ""            # launcher YAML (LauncherParams); empty = config/launcher.yaml
     bot_config: ""                 # bot YAML (BotParams); empty = config/bot.yaml
@@ -20,3 +20,4 @@ trajectory_solver:
     spin_direction: 1              # +1 / -1: sign of the spin about the mean-thrust axis
     max_touchdown_speed_mps: 0.5   # refuse plans predicted to land faster (m/s)
     stop_height_m: 0.0             # finite: rest this high above floor contact at burn end, then free fall (m)
+    max_out_of_plane_m: 0.05       # refuse a site further than this off the launch plane (position.y or azimuth), m

@@ -130,7 +130,8 @@ class LauncherParams:
 @dataclass(frozen=True)
 class LaunchSolution:
     """A complete launch plan. Field names are the CLI JSON keys (angles here in radians;
-    the JSON converts `*_deg` keys). Vectors are [x, z] in the launch plane."""
+    the JSON converts `*_deg` keys). Vectors are [x, z] in the launch plane. Times count from
+    separation, the bot leaving the tube at launch_speed_mps (the spring stroke is before t = 0)."""
 
     feasible: bool
     reason: str
@@ -144,7 +145,7 @@ class LaunchSolution:
     launch_speed_mps: float
     spring_compression_m: float
     stepper_target_microsteps: int
-    coast_time_s: float
+    coast_time_s: float  # separation to floor contact, unpowered
     impact_velocity_mps: tuple[float, float]
     impact_speed_mps: float
     thrust_axis_rad: float  # mean-thrust direction from +x toward +z
@@ -152,7 +153,7 @@ class LaunchSolution:
     spin_rate_radps: float  # signed, right-handed about the mean-thrust axis a
     cone_phase_rad: float  # alpha at ignition (see issue 3 for the convention)
     wheel_speeds_radps: tuple[float, float]  # signed like spin_rate_radps (see coning.py)
-    ignition_time_s: float  # after launch (release)
+    ignition_time_s: float  # after separation (the bot leaving the tube; t = 0 at the tube exit)
     burn_time_s: float
     predicted_touchdown_speed_mps: float  # NaN if the model does not predict it (impulsive, paper)
     lip_clearance_m: float

@@ -44,3 +44,15 @@ def test_every_interface_file_is_built_and_every_field_documented() -> None:
             if ftype in ("InhibitState", "BotFlightState", "LandingSite", "LaunchSolution", "IgnitionPlan"):
                 continue
             assert "#" in line, f"{path.name}: field {fname} has no unit/frame comment"
+
+
+def test_ray_cast_srv_states_the_frame_the_server_answers_in() -> None:
+    """RayCast.srv said "launch frame" while sim_world_node casts in its terrain frame (the launch
+    frame turned by the launcher's azimuth): a sensor backend following the comment would cast
+    wrong rays at any azimuth but 0."""
+    from speer_sim.nodes.sim_world_node import TERRAIN_FRAME
+
+    text = (REPO / "msg_defs" / "srv" / "RayCast.srv").read_text()
+    fields = [line for line in text.splitlines() if line.split() and line.split()[0].startswith("geometry_msgs/")]
+    assert len(fields) == 3 and all(f"{TERRAIN_FRAME} frame" in line for line in fields)
+    assert "launch frame," not in text and "azimuth" in text

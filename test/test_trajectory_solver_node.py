@@ -1,4 +1,5 @@
-"""trajectory_solver node: service round trip, latched topic, parameter validation."""
+"""trajectory_solver node: service round trip, latched topic (committed plans only), the request's
+explicit angle mode, out-of-plane sites, parameter validation."""
 
 import math
 from pathlib import Path
@@ -20,15 +21,22 @@ def _site(x, z, site_id=7):
     return s
 
 
-def _call(executor, spin_until, client_node, site, angle=math.nan, model=""):
+def _call(executor, spin_until, client_node, site, angle=None, model="", commit=True):
+    """One `solve` call; angle None = auto_angle (the request's default)."""
     from speer_msgs.srv import SolveLaunch
 
     cli = client_node.create_client(SolveLaunch, "solve")
-    spin_until(lambda: cli.service_is_ready(), what="solve service")
+    spin_until(lambda: cli.service_is_ready(), timeout_s=10.0, what="solve service")
     req = SolveLaunch.Request()
-    req.site, req.launch_angle_rad, req.model = site, angle, model
+    req.site, req.model, req.commit = site, model, commit
+    if angle is not None:
+        req.auto_angle, req.launch_angle_rad = False, angle
+    return _send(spin_until, cli, req)
+
+
+def _send(spin_until, cli, req):
     fut = cli.call_async(req)
-    spin_until(fut.done, timeout_s=10.0, what="solve response")
+    spin_until(fut.done, timeout_s=20.0, what="solve response")
     return fut.result()
 
 
@@ -53,7 +61,7 @@ def test_solve_service_and_latched_topic(ros_context, executor, spin_until, make
     got = []
     qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     client.create_subscription(LaunchSolution, "solution", got.append, qos)
-    spin_until(lambda: bool(got), what="latched solution")
+    spin_until(lambda: bool(got), timeout_s=10.0, what="latched solution")
     assert got[-1].site_id == 7 and got[-1].feasible
     assert got[-1].header.frame_id == "launcher"  # the frame the sites and plans are in
     # infeasible: deep site with the D12 -> success False and the reason
@@ -220,7 +228,7 @@ def test_sites_in_another_frame_are_refused_and_plans_are_stamped_launcher(
         res = _call(executor, spin_until, client, site, angle=math.radians(45.0))
         assert res.success, res.message
         assert res.solution.header.frame_id == "launcher"
-    spin_until(lambda: len(got) >= 1, what="latched solution")
+    spin_until(lambda: len(got) >= 1, timeout_s=10.0, what="latched solution")
     assert all(m.header.frame_id == "launcher" for m in got)
     assert node.solves == 2 and node.input_errors == 1
 
@@ -298,3 +306,141 @@ def test_launch_angle_is_checked_against_the_launcher_limits(ros_context, execut
         [Parameter("launcher_config", value=str(narrow)), Parameter("launch_angle_rad", value=1.0)]
     )
     assert both.successful and node.loaded.launcher.max_launch_angle_rad == 1.0472
+
+
+def _latched(client, got):
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from speer_msgs.msg import LaunchSolution
+
+    qos = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+    return client.create_subscription(LaunchSolution, "solution", got.append, qos)
+
+
+def test_only_committed_feasible_plans_reach_the_latched_solution(ros_context, executor, spin_until, make_node):
+    """`solution` used to carry every answer: a what-if or an infeasible re-solve replaced the plan
+    aim, preload and spin were executing. Sites 1-5 in order: what-if, commit, what-if, infeasible
+    commit, commit; a subscriber present throughout sees exactly 2 then 5 (reliable, in order, so a
+    what-if published in between would show), and a late joiner gets 5 alone."""
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    node = add_node(executor, TrajectorySolverNode(context=ros_context))
+    client = make_node("solver_client")
+    early: list = []
+    _latched(client, early)
+    deg45 = math.radians(45.0)
+    what_if = _call(executor, spin_until, client, _site(17.0, -40.0, 1), deg45, commit=False)
+    assert what_if.success and not what_if.committed and "not committed" in what_if.message
+    assert what_if.solution.feasible and what_if.solution.site_id == 1  # the answer is still complete
+    first = _call(executor, spin_until, client, _site(17.0, -40.0, 2), deg45)
+    assert first.success and first.committed and node.latest is not None
+    spin_until(lambda: len(early) >= 1, timeout_s=10.0, what="first committed plan")
+    _call(executor, spin_until, client, _site(18.0, -40.0, 3), deg45, commit=False)
+    deep = _call(executor, spin_until, client, _site(22.0, -80.0, 4), deg45)
+    assert not deep.success and not deep.committed and "impulse needed" in deep.message
+    assert "latched solution is unchanged" in deep.message
+    assert node.latest.site_x_m == 17.0  # the committed plan in force is still site 2's
+    last = _call(executor, spin_until, client, _site(18.0, -40.0, 5), deg45)
+    assert last.committed
+    spin_until(lambda: len(early) >= 2, timeout_s=10.0, what="second committed plan")
+    assert [m.site_id for m in early] == [2, 5] and all(m.feasible for m in early)
+    late: list = []
+    _latched(make_node("late_client"), late)
+    spin_until(lambda: bool(late), timeout_s=10.0, what="late-joining latched plan")
+    assert [m.site_id for m in late] == [5]
+    assert node.commits == 2 and node.solves == 5 and node.refusals == 1
+
+
+def test_default_request_means_auto_angle(ros_context, executor, spin_until, make_node):
+    """A default-constructed SolveLaunch used to carry launch_angle_rad 0.0, which meant "fly 0
+    rad" (refused as outside the launcher) since only NaN meant auto and a default request cannot
+    say NaN. Now auto_angle defaults to true; a fixed angle is explicit and flown exactly; an angle
+    given with auto_angle true is refused, not ignored."""
+    from rclpy.parameter import Parameter
+    from speer_msgs.srv import SolveLaunch
+
+    from speer_common.plan import LaunchSite, PitGeometry
+    from speer_launcher.flight_dynamics.solver import solve
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    node = add_node(executor, TrajectorySolverNode(context=ros_context))
+    # the node's own preview angle must not leak into a request: fix it at 0.6 rad
+    assert all(r.successful for r in node.set_parameters(
+        [Parameter("auto_angle", value=False), Parameter("launch_angle_rad", value=0.6)]
+    ))
+    client = make_node("solver_client")
+    cli = client.create_client(SolveLaunch, "solve")
+    spin_until(lambda: cli.service_is_ready(), timeout_s=10.0, what="solve service")
+    req = SolveLaunch.Request()
+    req.site = _site(17.0, -40.0)
+    res = _send(spin_until, cli, req)
+    assert res.success, res.message
+    lo, hi = node.loaded.launcher.min_launch_angle_rad, node.loaded.launcher.max_launch_angle_rad
+    auto = res.solution.launch_angle_rad
+    assert lo <= auto <= hi and abs(auto - 0.6) > 0.05
+    lib = solve(LaunchSite(17.0, -40.0), PitGeometry(5.0, 40.0, 70.0), node.loaded.motor, gravity_mps2=1.62,
+                bot=node.loaded.bot, launcher=node.loaded.launcher)
+    assert auto == pytest.approx(lib.launch_angle_rad) and lib.extras["angle_auto"] == 1.0
+    assert res.solution.lip_clearance_m >= 0.5  # the auto angle's lip margin (auto_min_lip_clearance_m)
+    req.auto_angle, req.launch_angle_rad = False, 0.7
+    fixed = _send(spin_until, cli, req)
+    assert fixed.success and fixed.solution.launch_angle_rad == pytest.approx(0.7, abs=1e-12)
+    req.launch_angle_rad = 0.0  # the default angle with auto_angle false: refused by the launcher's limits
+    zero = _send(spin_until, cli, req)
+    assert not zero.success and "input error" in zero.message and "outside the launcher" in zero.message
+    req.auto_angle, req.launch_angle_rad = True, 0.7
+    both = _send(spin_until, cli, req)
+    assert not both.success and "launch_angle_rad 0.7 given with auto_angle true" in both.message
+
+
+def test_sites_off_the_launch_plane_are_refused_with_the_numbers(ros_context, executor, spin_until, make_node):
+    """LandingSite.position.y and azimuth_rad were dropped: a site 3 m to the left was solved as
+    if it were in the plane and the bot flown 3 m wide of it. The plane is the launcher's azimuth,
+    so an off-plane site is refused naming how far off it is; within max_out_of_plane_m it flies."""
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    node = add_node(executor, TrajectorySolverNode(context=ros_context))
+    client = make_node("solver_client")
+    deg45 = math.radians(45.0)
+    left = _site(17.0, -40.0)
+    left.position.y = 3.0
+    res = _call(executor, spin_until, client, left, deg45)
+    assert not res.success and "input error" in res.message
+    assert "position.y 3.000 m is off the launch plane (max 0.050 m)" in res.message
+    near = _site(17.0, -40.0)
+    near.position.y = 0.01  # 1 cm: within the tolerance, flown in the plane
+    assert _call(executor, spin_until, client, near, deg45).success
+    ranged = _site(0.0, 0.0)
+    ranged.range_m, ranged.elevation_rad = math.hypot(17.0, 40.0), math.atan2(-40.0, 17.0)
+    ranged.azimuth_rad = 0.1  # 17 m * sin(0.1) = 1.697 m to the left
+    res = _call(executor, spin_until, client, ranged, deg45)
+    assert not res.success and "azimuth_rad 0.1000 (5.73 deg) is not the launcher's" in res.message
+    assert "1.697 m off the launch plane at 17.00 m" in res.message
+    ranged.azimuth_rad = 0.0
+    ok = _call(executor, spin_until, client, ranged, deg45)
+    assert ok.success and ok.solution.site.x == pytest.approx(17.0)
+    assert node.input_errors == 2 and node.commits == 2
+
+
+def test_landing_sites_heard_are_previews_never_the_committed_plan(ros_context, executor, spin_until, make_node):
+    """The node solved every landing_site it heard and latched the answer as the plan."""
+    from rclpy.qos import QoSProfile
+    from speer_msgs.msg import LandingSite, LaunchSolution
+
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    node = add_node(executor, TrajectorySolverNode(context=ros_context))
+    client = make_node("site_source")
+    previews: list = []
+    latched: list = []
+    client.create_subscription(LaunchSolution, "preview", previews.append, QoSProfile(depth=10))
+    _latched(client, latched)
+    pub = client.create_publisher(LandingSite, "landing_site", 10)
+    spin_until(lambda: pub.get_subscription_count() > 0 and node.preview_pub.get_subscription_count() > 0,
+               timeout_s=10.0, what="discovery")
+    pub.publish(_site(17.0, -40.0, 11))
+    spin_until(lambda: bool(previews), timeout_s=10.0, what="preview")
+    assert previews[0].site_id == 11 and previews[0].feasible
+    committed = _call(executor, spin_until, client, _site(18.0, -40.0, 12), math.radians(45.0))
+    assert committed.committed
+    spin_until(lambda: bool(latched), timeout_s=10.0, what="latched plan")
+    assert [m.site_id for m in latched] == [12] and node.latest.site_x_m == 18.0

@@ -3,7 +3,7 @@ uint8 EVENT_SET_ELEVATION=0      # value[0] = elevation rad
 uint8 EVENT_SET_PRELOAD=1        # value[0] = spring compression m
 uint8 EVENT_SET_WHEELS=2         # value[0..1] = wheel speeds rad/s
 uint8 EVENT_LOAD_ATTITUDE=3      # value[0..3] = bot attitude quaternion x, y, z, w (launch frame)
-uint8 EVENT_RELEASE=4            # latch opened: launch
+uint8 EVENT_RELEASE=4            # latch opened: the stroke starts (separation follows it, ~25 ms)
 uint8 EVENT_IGNITE=5             # igniter line fired
 uint8 EVENT_RESET=6              # new bot in the launcher
 std_msgs/Header header

@@ -13,7 +13,7 @@ std_msgs/Header header
 uint8 state                      # STATE_* above
 uint32 plan_id                   # plan in force (0 = none)
 InhibitState inhibits
-float64 time_since_launch_s      # s since the detected launch instant (NaN before launch)
+float64 time_since_launch_s      # s since separation as the bot detects it (its IMU's tube exit; NaN before)
 float64 measured_launch_speed_mps  # m/s, integrated from the launch pulse (NaN before launch)
-float64 ignition_time_s          # s after launch, corrected ignition time in force
+float64 ignition_time_s          # s after separation, corrected ignition time in force
 float64 spin_rate_radps          # rad/s, |gyro| magnitude

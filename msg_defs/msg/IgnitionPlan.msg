@@ -1,10 +1,11 @@
 # What the bot needs to time its own ignition; uploaded before launch (authenticated, see UploadPlan).
 uint32 plan_id                   # monotonically increasing per launch
-float64 ignition_time_s          # s after the detected launch instant, for the nominal launch speed
-float64 nominal_launch_speed_mps # m/s, planned release speed
+float64 ignition_time_s          # s after separation (the bot leaving the tube; on the bot: the tube
+                                 # exit its IMU detects), for the nominal launch speed
+float64 nominal_launch_speed_mps # m/s, planned speed at separation (tube exit)
 float64 ignition_time_per_launch_speed  # s/(m/s), d(ignition_time)/d(launch speed): the bot's correction
 float64 burn_time_s              # s, expected burn duration
-float64 expected_spin_rate_radps # rad/s, |omega| the gyro must see after release
+float64 expected_spin_rate_radps # rad/s, |omega| the gyro must see after separation
 float64 spin_rate_tolerance_radps # rad/s, allowed deviation before the plan is inconsistent
 float64 launch_accel_threshold_mps2  # m/s^2, specific force that marks the spring pulse
 float64 min_free_fall_s          # s, free fall needed before the free-fall inhibit clears

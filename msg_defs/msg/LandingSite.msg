@@ -1,12 +1,15 @@
 # A landing site on the pit floor, as measured by the launcher.
 # Frame: header.frame_id is the launch frame (REP 103: origin at the launch tube exit,
-# x toward the pit, y left, z up). The launch plane is x-z after azimuth alignment.
+# x along the launcher's azimuth toward the pit, y left, z up). The launch plane is x-z: the
+# solver plans in it only, so it refuses (with the numbers) a site off it, by position.y or by
+# azimuth_rad, beyond its max_out_of_plane_m parameter (turn the launcher instead).
 std_msgs/Header header
 uint32 site_id                  # sequence number of the selection (counts up per selection)
-geometry_msgs/Point position     # m, launch frame; z < 0 below the tube exit
+geometry_msgs/Point position     # m, launch frame; z < 0 below the tube exit; y off the launch plane
 float64 range_m                  # m, rangefinder range along the boresight
 float64 elevation_rad            # rad, boresight elevation above the horizon (below < 0)
-float64 azimuth_rad              # rad, boresight azimuth about +z from +x (REP 103, CCW positive)
+float64 azimuth_rad              # rad, boresight azimuth about +z from +x (REP 103, CCW positive);
+                                 # 0 = the launcher's azimuth (the launch plane)
 float64 range_stddev_m           # m, 1-sigma of range_m
 float64 elevation_stddev_rad     # rad, 1-sigma of elevation_rad
 float64 slope_rad                # rad, local floor slope at the site estimated from the image

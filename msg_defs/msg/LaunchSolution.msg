@@ -1,5 +1,6 @@
 # A complete launch plan from the trajectory solver. Launch frame (REP 103), launch plane x-z.
-# Angles in radians on the wire; the CLI prints degrees.
+# Angles in radians on the wire; the CLI prints degrees. Time origin: separation, the instant the
+# bot leaves the tube (t = 0 at the tube exit, speed launch_speed_mps; the spring stroke is before it).
 std_msgs/Header header
 uint32 site_id                   # the LandingSite.site_id this plan was solved for
 bool feasible                    # false: `reason` names the violated limit and its numbers
@@ -10,10 +11,10 @@ float64 gravity_mps2             # m/s^2, scenario gravity magnitude
 float64 bot_mass_kg              # kg, launched mass of the bot incl. the loaded motor
 geometry_msgs/Point site         # m, launch frame; target landing point (y = 0)
 float64 launch_angle_rad         # rad, launch elevation above the horizon
-float64 launch_speed_mps         # m/s, speed at release
+float64 launch_speed_mps         # m/s, speed at separation (tube exit)
 float64 spring_compression_m     # m, spring preload stroke
 int32 stepper_target_microsteps  # microsteps, Tic target position for the preload
-float64 coast_time_s             # s, release to floor contact if the motor never fired
+float64 coast_time_s             # s, separation to floor contact if the motor never fired
 geometry_msgs/Vector3 impact_velocity_mps  # m/s, launch frame, unpowered impact velocity (y = 0)
 float64 impact_speed_mps         # m/s, norm of impact_velocity_mps
 float64 thrust_axis_rad          # rad, mean-thrust axis a in the launch plane, from +x toward +z
@@ -25,7 +26,7 @@ float64 cone_phase_rad           # rad, cone phase alpha at ignition: thrust dir
 float64[2] wheel_speeds_radps    # rad/s, spin wheel 0 (about b_z) and wheel 1 (precession);
                                  # signed: both carry the sign of spin_rate_radps, and +w drives
                                  # a right-handed body rate +w r_w / r_b about +b_z (0), +b_y (1)
-float64 ignition_time_s          # s after release
+float64 ignition_time_s          # s after separation (the bot leaving the tube)
 float64 burn_time_s              # s, motor burn duration
 float64 predicted_touchdown_speed_mps  # m/s, solver-predicted speed at floor contact (NaN: not predicted, impulsive/paper)
 float64 lip_clearance_m          # m, height of the bot's lowest point above the lip at the lip

@@ -1,5 +1,8 @@
 """`speer solve`: a launch plan for one site, as a table or JSON (SI units, angles in degrees).
 
+JSON keys are LaunchSolution's field names (`*_rad` become `*_deg`); times (`ignition_time_s`,
+`coast_time_s`) count from separation, the bot leaving the tube at `launch_speed_mps`.
+
 Negative numbers are values, not options, in every spelling a float takes: `--site 10 -1e-12`,
 `--site 10 -inf` (refused by the solver, naming z_m), `--elevation -1e-3`, `--stop-height -1e-3`
 (refused naming stop_height_m): allow_negative_numbers(parser), also applied by add_solver_options.
@@ -106,7 +109,12 @@ def add_common(parser: argparse.ArgumentParser, angle_default: str = "auto; 45 w
     parser.add_argument("--angle", default=None, help=f"launch angle in degrees, or auto (default: {angle_default})")
     parser.add_argument("--launcher-config", help="launcher YAML (default: <config dir>/launcher.yaml)")
     parser.add_argument("--bot-config", help="bot YAML (default: <config dir>/bot.yaml)")
-    parser.add_argument("--json", action="store_true", help="machine-readable output")
+    parser.add_argument(
+        "--json",
+        action="store_true",
+        help="machine-readable output: SI units, angles in degrees, null where the model gives no value; "
+        "ignition_time_s and coast_time_s count from separation (the bot leaving the tube)",
+    )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -158,7 +166,8 @@ def _null_if_nan(value: Any) -> Any:
 
 def to_json(sol: LaunchSolution) -> dict[str, Any]:
     """The issue's JSON keys: SI units, angles in degrees; null where the model gives no value
-    (predicted_touchdown_speed_mps of the impulsive and paper models)."""
+    (predicted_touchdown_speed_mps of the impulsive and paper models). ignition_time_s and
+    coast_time_s count from separation (the bot leaving the tube)."""
     return _null_if_nan(_fields(sol))
 
 

@@ -41,7 +41,7 @@ def time_to_height(z_m: float, v0: float, theta_rad: float, g: float) -> float:
 
 
 def state_at(t: float, v0: float, theta_rad: float, g: float) -> tuple[float, float, float, float]:
-    """(x, z, vx, vz) at time t after release."""
+    """(x, z, vx, vz) at time t after separation (at the tube exit, the origin, at speed v0)."""
     vx = v0 * math.cos(theta_rad)
     vz0 = v0 * math.sin(theta_rad)
     return vx * t, vz0 * t - 0.5 * g * t * t, vx, vz0 - g * t

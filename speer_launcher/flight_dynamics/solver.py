@@ -23,6 +23,11 @@ Models (SolverConfig.model):
   radius), motor taken as 20 N*s, phi = arccos(m v_f / J) (its eq. for J_net); its maximum depth
   (123.5 m) is reproduced by the rocket equation on its 24.93 g of propellant (envelope.py).
 
+Time origin: separation, the bot leaving the tube. The coast (ballistics.state_at) starts at the
+tube exit (the launch-frame origin) at t = 0 with the speed the spring's energy balance gives there
+(spring.py: the stroke, before t = 0, is inside the balance), so ignition_time_s and coast_time_s
+count from separation.
+
 Conventions are those of coning.py (the contract with the simulator): the thrust direction t
 seconds after ignition is cos(phi) a + sin(phi) (cos(alpha0 + omega t) p + sin(alpha0 + omega t) a x p),
 a at beta from +x toward +z, p = a turned +90 deg in the launch plane, a x p = -y.

@@ -24,7 +24,7 @@ def _lifted_mass(bot: BotParams, launcher: LauncherParams) -> float:
 
 
 def compression_for_speed(v0: float, theta_rad: float, g: float, bot: BotParams, launcher: LauncherParams) -> float:
-    """Spring compression (m) that releases the bot at v0 (positive root of the energy balance)."""
+    """Spring compression (m) that sends the bot out of the tube at v0 (positive root of the energy balance)."""
     a = 0.5 * launcher.spring_efficiency * launcher.spring_constant_npm
     b = _lifted_mass(bot, launcher) * g * math.sin(theta_rad)
     c = 0.5 * (bot.mass_kg + launcher.plate_mass_kg + launcher.spring_mass_kg / 3.0) * v0 * v0

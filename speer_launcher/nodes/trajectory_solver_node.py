@@ -1,12 +1,31 @@
-"""`trajectory_solver_node`: service `solve` (LandingSite in, LaunchSolution out) and topic
-`solution` (latched, the latest plan). Also solves every `landing_site` it hears.
+"""`trajectory_solver_node` (node name `trajectory_solver`; namespace /launcher in the mission).
 
-A thin rclpy shell over speer_launcher.flight_dynamics.solver: parameters (validated, with ranges,
-at start and on set) pick the model, motor, gravity, the launcher and bot files and the pit, which
-comes from a scenario YAML's `geometry:` section when `scenario` is set, else from the
-lip/floor/far-wall parameters. The solver does not transform: a site must be in the `launcher`
-frame (origin at the tube exit, x toward the pit, z up; an empty frame_id means that frame), any
-other frame is refused as an input error naming it, and solutions are always stamped `launcher`.
+ROS interface:
+- service `solve` (speer_msgs/SolveLaunch): site (LandingSite), `auto_angle` (bool, default true:
+  the solver picks the angle), `launch_angle_rad` (rad, the fixed angle when auto_angle is false;
+  must be 0 when it is true), `model` ("" = the `model` parameter), `commit` (bool, default false).
+  Response: `success` (feasible plan), `message` ("ok ...", "infeasible: <reason> ...", or "input
+  error: ..."), `committed`, `solution` (LaunchSolution, stamped, frame `launcher`).
+  A default-constructed request is a what-if at the automatic angle.
+- topic `solution` (speer_msgs/LaunchSolution, latched: transient local, reliable, depth 1): the
+  plan committed for launch, and nothing else. Only a `solve` request with commit true whose plan
+  is feasible replaces it; what-if answers, infeasible plans and input errors never do, so aim,
+  preload and spin (which read it) only ever see a plan someone committed.
+- topic `landing_site` (speer_msgs/LandingSite, in): each site is solved as a what-if with the
+  angle parameters (`auto_angle`, `launch_angle_rad`) and the answer published on `preview`
+  (speer_msgs/LaunchSolution, volatile, depth 10); it never reaches `solution`.
+- `/diagnostics`: solves, refusals, input errors, commits.
+- parameters: SPECS below (config/solver.yaml; ranges checked at start and on set).
+
+A thin rclpy shell over speer_launcher.flight_dynamics.solver: parameters pick the model, motor,
+gravity, the launcher and bot files and the pit, which comes from a scenario YAML's `geometry:`
+section when `scenario` is set, else from the lip/floor/far-wall parameters. The solver does not
+transform: a site must be in the `launcher` frame (origin at the tube exit, x along the launcher's
+azimuth toward the pit, y left, z up; an empty frame_id means that frame), any other frame is
+refused as an input error naming it, and solutions are always stamped `launcher`. The solver plans
+in the launch plane (x-z) only: a site off it, by position.y or by azimuth_rad (0 is the
+launcher's azimuth), more than `max_out_of_plane_m` is refused with the numbers, never flattened.
+`ignition_time_s` in every plan counts from separation (the bot leaving the tube).
 """
 
 from __future__ import annotations
@@ -109,11 +128,13 @@ SPECS = (
     ParamSpec("model", "finite", "solver model", choices=MODELS),
     ParamSpec("motor", "D12", "motor name in config/motors or a .eng path"),
     ParamSpec("gravity_mps2", 1.62, "gravity magnitude, m/s^2", min_value=0.01, max_value=30.0),
-    ParamSpec("auto_angle", True, "true: the solver picks the launch angle; false: launch_angle_rad"),
+    ParamSpec(
+        "auto_angle", True, "landing_site previews: true: the solver picks the angle; false: launch_angle_rad"
+    ),
     ParamSpec(
         "launch_angle_rad",
         math.radians(45.0),
-        "launch angle when auto_angle is false, rad (within the launcher file's min/max launch angle)",
+        "landing_site previews: the angle when auto_angle is false, rad (within the launcher's min/max)",
         min_value=0.0,
         max_value=1.57,
     ),
@@ -162,6 +183,13 @@ SPECS = (
         min_value=0.0,
         max_value=5.0,
     ),
+    ParamSpec(
+        "max_out_of_plane_m",
+        0.05,
+        "a site further than this off the launch plane (position.y, or azimuth_rad at its distance) is refused, m",
+        min_value=0.0,
+        max_value=1.0,
+    ),
 )
 
 
@@ -200,16 +228,34 @@ def solution_to_msg(sol: LaunchSolution, site_id: int = 0) -> LaunchSolutionMsg:
     return msg
 
 
-def site_from_msg(site: LandingSite) -> LaunchSite:
-    """The site's position if it is set, else its range and elevation; InputError if the site is
-    in a frame other than the launcher's (nothing here transforms between frames)."""
+def site_from_msg(site: LandingSite, max_out_of_plane_m: float = 0.05) -> LaunchSite:
+    """The site's position if it is set, else its range and elevation. InputError if the site is
+    in a frame other than the launcher's (nothing here transforms between frames) or lies off the
+    launch plane: position.y, or the azimuth's sideways offset at the site's horizontal distance,
+    beyond max_out_of_plane_m (the plane is the launcher's azimuth; the solver cannot turn it)."""
     frame = site.header.frame_id
     if frame not in ("", FRAME_ID):
         raise InputError(f"site frame_id {frame!r} is not {FRAME_ID!r} (the solver does not transform frames)")
     p = site.position
-    if p.x != 0.0 or p.z != 0.0:
-        return LaunchSite(p.x, p.z)
-    return LaunchSite.from_range_elevation(site.range_m, site.elevation_rad)
+    for name, v in (("position.x", p.x), ("position.y", p.y), ("position.z", p.z), ("azimuth_rad", site.azimuth_rad)):
+        if not math.isfinite(v):
+            raise InputError(f"site {name} must be finite, got {v}")
+    by_position = p.x != 0.0 or p.y != 0.0 or p.z != 0.0
+    out = LaunchSite(p.x, p.z) if by_position else LaunchSite.from_range_elevation(site.range_m, site.elevation_rad)
+    if abs(p.y) > max_out_of_plane_m:
+        raise InputError(
+            f"site position.y {p.y:.3f} m is off the launch plane (max {max_out_of_plane_m:.3f} m): the plane is "
+            "the launcher's azimuth and the solver plans in it only (turn the launcher toward the site)"
+        )
+    horizontal = math.hypot(p.x, p.y) if by_position else out.x_m
+    sideways = horizontal * math.sin(abs(site.azimuth_rad)) if abs(site.azimuth_rad) < math.pi / 2 else horizontal
+    if sideways > max_out_of_plane_m:
+        raise InputError(
+            f"site azimuth_rad {site.azimuth_rad:.4f} ({math.degrees(site.azimuth_rad):.2f} deg) is not the "
+            f"launcher's (0 in the launch frame): {sideways:.3f} m off the launch plane at {horizontal:.2f} m "
+            f"(max {max_out_of_plane_m:.3f} m; turn the launcher toward the site)"
+        )
+    return out
 
 
 class TrajectorySolverNode(Node):
@@ -220,7 +266,8 @@ class TrajectorySolverNode(Node):
         self.solves = 0
         self.refusals = 0
         self.input_errors = 0
-        self.latest: LaunchSolution | None = None
+        self.commits = 0
+        self.latest: LaunchSolution | None = None  # the committed plan (what `solution` latches)
         try:  # parse the files once; a bad one, or an angle outside the launcher's limits, stops the node
             self.loaded = load_all(self.params)
         except InputError as exc:
@@ -232,6 +279,7 @@ class TrajectorySolverNode(Node):
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE
         )
         self.pub = self.create_publisher(LaunchSolutionMsg, "solution", latched)
+        self.preview_pub = self.create_publisher(LaunchSolutionMsg, "preview", 10)
         self.srv = self.create_service(SolveLaunch, "solve", self.on_solve)
         self.sub = self.create_subscription(LandingSite, "landing_site", self.on_landing_site, 10)
 
@@ -258,8 +306,12 @@ class TrajectorySolverNode(Node):
         if staged is not None and all(self.params[k] == v for k, v in staged[0].items()):
             self.loaded = staged[1]
 
-    def plan(self, site: LandingSite, angle_rad: float = math.nan, model: str = "") -> LaunchSolution:
-        """Solve one site with the current parameters; InputError on bad input."""
+    def plan(
+        self, site: LandingSite, angle_rad: float | None = None, model: str = "", *, auto_angle: bool | None = None
+    ) -> LaunchSolution:
+        """Solve one site with the current parameters; InputError on bad input. The angle: auto
+        if auto_angle is true, angle_rad if given, else the `auto_angle`/`launch_angle_rad`
+        parameters (the landing_site topic's what-ifs)."""
         p = self.params
         config = SolverConfig(
             model=model or str(p["model"]),
@@ -272,51 +324,81 @@ class TrajectorySolverNode(Node):
             max_touchdown_speed_mps=float(p["max_touchdown_speed_mps"]),
             stop_height_m=float(p["stop_height_m"]),
         )
-        if math.isnan(angle_rad):  # the request leaves the angle to the parameters
-            angle_rad = math.nan if p["auto_angle"] else float(p["launch_angle_rad"])
+        if auto_angle is None and angle_rad is None:  # no request: the parameters choose
+            auto_angle = bool(p["auto_angle"])
+            angle_rad = float(p["launch_angle_rad"])
         loaded = self.loaded  # parsed when the parameters were set, not per solve
         return solve(
-            site_from_msg(site),
+            site_from_msg(site, float(p["max_out_of_plane_m"])),
             loaded.geometry,
             loaded.motor,
             gravity_mps2=float(p["gravity_mps2"]),
-            angle_rad=None if math.isnan(angle_rad) else angle_rad,
+            angle_rad=None if auto_angle else angle_rad,
             bot=loaded.bot,
             launcher=loaded.launcher,
             config=config,
         )
 
-    def _publish(self, sol: LaunchSolution, site: LandingSite) -> LaunchSolutionMsg:
+    def _answer(self, sol: LaunchSolution, site: LandingSite) -> LaunchSolutionMsg:
+        """The stamped message of a plan, counted (published by the caller, if at all)."""
         msg = solution_to_msg(sol, site.site_id)
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = FRAME_ID
-        self.latest = sol
         self.solves += 1
         self.refusals += 0 if sol.feasible else 1
-        self.pub.publish(msg)
-        self.diagnostics.health.ok(f"solves {self.solves}, refusals {self.refusals}, input errors {self.input_errors}")
+        self._report()
         return msg
 
+    def _report(self) -> None:
+        self.diagnostics.health.ok(
+            f"solves {self.solves}, refusals {self.refusals}, input errors {self.input_errors}, commits {self.commits}"
+        )
+
     def on_solve(self, request: SolveLaunch.Request, response: SolveLaunch.Response) -> SolveLaunch.Response:
+        """A what-if, or with commit the plan for launch: only a feasible committed plan is latched."""
+        response.committed = False
         try:
-            sol = self.plan(request.site, request.launch_angle_rad, request.model)
+            if request.auto_angle and request.launch_angle_rad != 0.0:
+                raise InputError(
+                    f"launch_angle_rad {request.launch_angle_rad:g} given with auto_angle true "
+                    "(set auto_angle false to fly that angle)"
+                )
+            sol = self.plan(
+                request.site, float(request.launch_angle_rad), request.model, auto_angle=bool(request.auto_angle)
+            )
         except InputError as exc:
             self.input_errors += 1
             self.diagnostics.health.warn(f"input error: {exc}")
             response.success = False
             response.message = f"input error: {exc}"
             return response
-        response.solution = self._publish(sol, request.site)
+        msg = self._answer(sol, request.site)
+        response.solution = msg
         response.success = sol.feasible
-        response.message = "ok" if sol.feasible else f"infeasible: {sol.reason}"
+        if request.commit and sol.feasible:
+            self.latest = sol
+            self.commits += 1
+            self.pub.publish(msg)
+            self._report()
+            response.committed = True
+            response.message = "ok (committed: latched on solution)"
+        elif sol.feasible:
+            response.message = "ok (what-if: not committed)"
+        else:
+            kept = "the latched solution is unchanged" if request.commit else "what-if"
+            response.message = f"infeasible: {sol.reason} (not committed: {kept})"
         return response
 
     def on_landing_site(self, site: LandingSite) -> None:
+        """A what-if for every site heard, on `preview`; never on `solution`."""
         try:
-            self._publish(self.plan(site), site)
+            sol = self.plan(site)
         except InputError as exc:
             self.input_errors += 1
+            self.diagnostics.health.warn(f"input error: landing_site {site.site_id}: {exc}")
             self.get_logger().warning(f"landing_site {site.site_id}: {exc}", throttle_duration_sec=5.0)
+            return
+        self.preview_pub.publish(self._answer(sol, site))
 
 
 def main() -> int:
