@@ -1,0 +1,126 @@
+"""`sim`: the preload stepper in-process, on the world's Tic model (speer_sim/world/tic_model.py).
+
+The model steps on the node's clock (sim time under `use_sim_time`), answers through the same
+variable bytes and decoder as the real device, and reports the true spring compression (the
+rotor's position, so a stall shows in the world) to the simulated world through `on_compression`
+(the node publishes it as ActuatorEvent EVENT_SET_PRELOAD on `sim/actuator_events`).
+Fault knobs: `stall_at_m` (the rotor cannot pass this compression), `driver_error`, `lost` (every
+call fails as a vanished serial device would).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from speer_common.errors import BackendError
+from speer_launcher.drivers.tic import protocol as p
+from speer_launcher.drivers.tic.protocol import TicStatus
+from speer_sim.world.tic_model import TicModel
+
+
+class SimTic:
+    def __init__(
+        self,
+        clock: Callable[[], float],
+        microsteps_per_m: float,
+        on_compression: Callable[[float], None] | None = None,
+        max_speed_steps_s: float = 4000.0,
+        max_accel_steps_s2: float = 8000.0,
+        encoder: bool = True,
+        report_step_m: float = 0.0001,
+    ) -> None:
+        self.clock = clock
+        self.microsteps_per_m = microsteps_per_m
+        self.on_compression = on_compression
+        self.encoder = encoder
+        self.model = TicModel(max_speed_steps_s=max_speed_steps_s, max_accel_steps_s2=max_accel_steps_s2,
+                              encoder_counts_per_microstep=1.0 if encoder else 0.0, t=clock())
+        self.max_speed_units = p.MAX_SPEED_UNITS
+        self._speed_set = False
+        self.lost = False
+        self.report_step_m = report_step_m
+        self._reported: float | None = None
+
+    # fault knobs
+    def set_stall_at_m(self, m: float | None) -> None:
+        self.model.faults.stall_at = None if m is None else m * self.microsteps_per_m
+
+    def set_driver_error(self, on: bool) -> None:
+        self.model.faults.driver_error = on
+
+    @property
+    def true_compression_m(self) -> float:
+        return max(self.model.true_position, 0.0) / self.microsteps_per_m
+
+    # TicDevice
+    def configure(self) -> None:
+        self.read_status()
+
+    def close(self) -> None:
+        pass
+
+    def _tick(self) -> None:
+        if self.lost:
+            raise BackendError("sim Tic: device lost (fault knob)", retriable=True)
+        self.model.advance(self.clock())
+        x = self.true_compression_m
+        if self.on_compression is not None and (
+            self._reported is None
+            or abs(x - self._reported) >= self.report_step_m
+            or (self.model.velocity == 0.0 and x != self._reported)  # the resting value, exactly
+        ):
+            self._reported = x
+            self.on_compression(x)
+
+    def _cmd(self, cmd: int, value: int | None = None) -> None:
+        self._tick()
+        self.model.command(cmd, value)
+        self._tick()
+
+    def read_status(self) -> TicStatus:
+        self._tick()
+        v = self.model.variables()
+
+        def block(b: p.Block) -> bytes:
+            return v[b.offset:b.offset + b.length]
+
+        return p.decode_status(block(p.STATUS_BLOCK), block(p.MOTION_BLOCK),
+                               block(p.ENCODER_BLOCK) if self.encoder else None)
+
+    def energize(self) -> None:
+        self._cmd(p.Cmd.ENERGIZE)
+
+    def deenergize(self) -> None:
+        self._cmd(p.Cmd.DEENERGIZE)
+
+    def exit_safe_start(self) -> None:
+        self._cmd(p.Cmd.EXIT_SAFE_START)
+
+    def reset_command_timeout(self) -> None:
+        self._cmd(p.Cmd.RESET_COMMAND_TIMEOUT)
+
+    def clear_driver_error(self) -> None:
+        self._cmd(p.Cmd.CLEAR_DRIVER_ERROR)
+
+    def halt_and_hold(self) -> None:
+        self._cmd(p.Cmd.HALT_AND_HOLD)
+
+    def set_target_position(self, microsteps: int) -> None:
+        self._cmd(p.Cmd.SET_TARGET_POSITION, int(microsteps))
+
+    def halt_and_set_position(self, microsteps: int) -> None:
+        self._cmd(p.Cmd.HALT_AND_SET_POSITION, int(microsteps))
+
+    def go_home(self, forward: bool) -> None:
+        self._cmd(p.Cmd.GO_HOME, 1 if forward else 0)
+
+    def set_max_speed(self, steps_per_s: float) -> None:
+        units = p.speed_units(steps_per_s)
+        self._cmd(p.Cmd.SET_MAX_SPEED, units)
+        self.max_speed_units = units if not self._speed_set else max(self.max_speed_units, units)
+        self._speed_set = True
+
+    def set_max_accel(self, steps_per_s2: float) -> None:
+        units = p.accel_units(steps_per_s2)
+        self._cmd(p.Cmd.SET_MAX_ACCEL, units)
+        self._cmd(p.Cmd.SET_MAX_DECEL, units)

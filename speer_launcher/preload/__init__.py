@@ -1,0 +1,1 @@
+"""Spring preload: limits and goal checks (limits.py) and the controller state machine (controller.py)."""
