@@ -146,6 +146,7 @@ class TicEmulator:
         self.device = device
         self.garbage_prob = garbage_prob
         self.mute = False
+        self.garbage_next = 0  # the next N answers are garbage (deterministic knob for tests)
         self.rng = np.random.default_rng(seed)
         self.parser = PacketParser()
         self.lock = threading.Lock()
@@ -185,7 +186,9 @@ class TicEmulator:
             if pkt.cmd == 0xA2:
                 m.clear_errors_occurred()
             self.answers += 1
-            if self.garbage_prob > 0 and self.rng.random() < self.garbage_prob:
+            garbage = self.garbage_next > 0 or (self.garbage_prob > 0 and self.rng.random() < self.garbage_prob)
+            self.garbage_next = max(self.garbage_next - 1, 0)
+            if garbage:
                 return bytes(self.rng.integers(0, 256, length + int(self.rng.integers(0, 3)), dtype=np.uint8))
             return block
         if pkt.cmd in THIRTY_TWO_BIT:

@@ -214,12 +214,10 @@ class TicModel:
                 self.offset = s.position  # the spring unwinds the rotor to its relaxed length
             return
         if self.error_status:  # soft error: decelerate to a stop and hold
+            if self.planning or self.homing:  # once, as the error begins: stop within the braking distance
+                brake = math.floor(s.velocity**2 / (2 * self.max_decel_steps_s2))
+                s.command(round(s.position + math.copysign(brake, s.velocity)))
             self.planning, self.homing = 0, False
-            if s.velocity != 0.0:
-                stop = s.position + math.copysign(s.velocity**2 / (2 * self.max_decel_steps_s2), s.velocity)
-                s.command(round(stop))
-            else:
-                s.command(round(s.position))
         if self.homing:
             if self.reverse_limit:
                 true = self.true_position

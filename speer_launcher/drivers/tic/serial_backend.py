@@ -12,6 +12,7 @@ is a retriable BackendError and is counted in `counters` for /diagnostics.
 from __future__ import annotations
 
 import contextlib
+import termios
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -21,6 +22,9 @@ import serial
 from speer_common.errors import BackendError
 from speer_launcher.drivers.tic import protocol as p
 from speer_launcher.drivers.tic.protocol import Block, Cmd, TicStatus
+
+# what a vanished tty raises: pyserial's own error, the OS's, and termios' (tcflush on a hung-up pty)
+IO_ERRORS = (OSError, serial.SerialException, termios.error)
 
 
 class TicSerial:
@@ -53,7 +57,7 @@ class TicSerial:
 
     def close(self) -> None:
         if self._ser is not None:
-            with contextlib.suppress(OSError, serial.SerialException):  # already gone: nothing to release
+            with contextlib.suppress(*IO_ERRORS):  # already gone: nothing to release
                 self._ser.close()
             self._ser = None
 
@@ -71,7 +75,7 @@ class TicSerial:
         try:
             self._ser = serial.Serial(self.port, self.baud, timeout=self.read_timeout_s,
                                       write_timeout=self.read_timeout_s)
-        except (OSError, serial.SerialException) as exc:
+        except IO_ERRORS as exc:
             self.counters["open_failures"] += 1
             raise BackendError(f"Tic on {self.port}: cannot open: {exc}", retriable=True) from exc
         self.counters["opens"] += 1
@@ -88,7 +92,7 @@ class TicSerial:
         try:
             ser.write(data)
             ser.flush()
-        except (OSError, serial.SerialException) as exc:
+        except IO_ERRORS as exc:
             raise self._lost("write failed", exc) from exc
 
     def _read_block(self, block: Block) -> bytes:
@@ -98,7 +102,7 @@ class TicSerial:
             ser.write(p.encode_get_variable(block.offset, block.length, self.device))
             ser.flush()
             data = bytes(ser.read(block.length))
-        except (OSError, serial.SerialException) as exc:
+        except IO_ERRORS as exc:
             raise self._lost("read failed", exc) from exc
         if len(data) != block.length:
             self.counters["timeouts"] += 1
