@@ -20,6 +20,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BotFlightState.msg"
   "msg/BotTelemetry.msg"
   "msg/ActuatorEvent.msg"
+  "msg/IgnitionTrim.msg"
+  "msg/ExitSpeed.msg"
   "srv/SelectSite.srv"
   "srv/SolveLaunch.srv"
   "srv/UploadPlan.srv"

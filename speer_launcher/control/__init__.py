@@ -1,0 +1,1 @@
+"""Launcher control cores (pure: no rclpy, time passed in)."""
