@@ -185,3 +185,17 @@ def test_bot_imu_refusals() -> None:
     assert "not finite" in bot_imu.estimate(t, nan, 3.4, **kw).reason
     assert "implausible" in bot_imu.estimate(t, a, 2.5, **kw).reason
     assert "expected t" in bot_imu.estimate(t, a[:, :2], 3.4, **kw).reason
+
+
+def test_contract_messages_carry_the_named_fields() -> None:
+    """The contract other engineers code against (TEAM.md): names and types, exactly."""
+    from speer_msgs.msg import ExitSpeed, IgnitionTrim
+
+    assert IgnitionTrim.get_fields_and_field_types() == {
+        "plan_id": "uint32", "counter": "uint64", "ignition_time_s": "double", "trim_s": "double",
+        "sigma_s": "double", "stamp": "builtin_interfaces/Time",
+    }
+    assert ExitSpeed.get_fields_and_field_types() == {
+        "header": "std_msgs/Header", "source": "string", "valid": "boolean", "reason": "string",
+        "speed_mps": "double", "sigma_mps": "double",
+    }

@@ -17,6 +17,7 @@ import math
 import multiprocessing as mp
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -31,11 +32,17 @@ from speer_sim.campaign import baseline
 from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
 from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain, loading_attitude
-from speer_sim.dynamics.spring_launch import launch
+from speer_sim.dynamics.spring_launch import LaunchResult, launch
 from speer_sim.sensors.imu_model import G0
 from speer_sim.sensors.raycast import cast
 from speer_sim.world import scenario
-from speer_sim.world.bot_timing import BotTimingParams, IgnitionCorrection, detect_launch, ignition_after_exit_s
+from speer_sim.world.bot_timing import (
+    BotTimingParams,
+    IgnitionCorrection,
+    LaunchDetection,
+    detect_launch,
+    ignition_after_exit_s,
+)
 from speer_sim.world.truth import Truth
 
 FloatArray = NDArray[np.float64]
@@ -267,6 +274,26 @@ def nominal_angle(
 # --- flying -----------------------------------------------------------------------------------
 
 
+@dataclass
+class ExitState:
+    """What the world knows as each flown run leaves the tube, for a closed-loop harness to measure
+    (closed_loop.py); index: the runs flown (into the batch), the arrays are per flown run."""
+
+    index: NDArray[np.intp]
+    plans: list[LaunchSolution]
+    stroke: LaunchResult
+    launch_angle_rad: FloatArray  # true tube elevation
+    azimuth_rad: float
+    q_exit: FloatArray  # (M, 4) body -> terrain at separation
+    w_b: FloatArray  # (M, 3) true body rate
+    detection: LaunchDetection
+    gravity_mps2: float
+
+
+# seconds added to each flown run's planned ignition time (s since separation); see fly_plans
+ExitHook = Callable[[ExitState], FloatArray]
+
+
 def plan_loading_attitude(p: LaunchSolution) -> FloatArray:
     """The attitude the loader gives the bot for this plan's commands (spin_transfer.py)."""
     cone = (p.thrust_axis_rad, p.cone_angle_rad, p.cone_phase_rad)
@@ -305,11 +332,13 @@ def fly_plans(
     cfg: FlightConfig | None = None,
     timing: BotTimingParams | None = None,
     correction: IgnitionCorrection | None = None,
+    exit_hook: ExitHook | None = None,
 ) -> FlownBatch:
     """Fly every feasible plan in the true world (truth: default the scenario's); infeasible runs
     fly nothing and count as failed. Only the plan's commands are read, never its bot or launcher.
     The bot ignites on its own IMU-detected clock (bot_timing.py; timing: default the scenario's;
-    correction: the bot issue's launch-speed correction hook, none by default)."""
+    correction: the bot issue's launch-speed correction hook, none by default). exit_hook: the closed
+    loop's measurement of the launch and the trim it uplinks (closed_loop.py), none by default."""
     tr = truth if truth is not None else sc.truth
     bt = timing if timing is not None else sc.bot_timing
     lt = tr.launcher
@@ -351,7 +380,10 @@ def fly_plans(
     det = detect_launch(
         stroke, theta, az, q0, w_b, sc.gravity_mps2, bt, sc.noise, d.imu_phase[idx], d.accel_bias_mps2[idx], rng_imu
     )
-    t_ign = ignition_after_exit_s(np.array([p.ignition_time_s for p in ps]), det, correction)
+    plan_ign = np.array([p.ignition_time_s for p in ps])
+    if exit_hook is not None:
+        plan_ign = plan_ign + exit_hook(ExitState(idx, ps, stroke, theta, az, q0, w_b, det, sc.gravity_mps2))
+    t_ign = ignition_after_exit_s(plan_ign, det, correction)
     # a bot that never detects its launch never ignites (inhibit): it coasts, motor unlit, and
     # counts as failed (no touchdown speed, no landing error)
     res = _fly_split(state, t_ign, det.launch_detected, sc, cfg, tr.bot.radius_m)

@@ -26,6 +26,10 @@ FLOORS: dict[str, float] = {
     "gyro_bias_dps": 1.0,
     "launch_angle_deg": 0.0,
     "cone_phase_deg": 0.0,
+    # closed loop (issue 8): muzzle light gates and the gyro after its bias calibration
+    "gate_timestamp_jitter_s": 20.0e-6,  # one GPIO edge's kernel timestamp (HARDWARE.md, UNCONFIRMED)
+    "gate_spacing_m": 1.0e-4,  # the gates' spacing as measured (calipers), 1 sigma
+    "gyro_bias_drift_dps": 0.05,  # zero-rate level change after calibration (~0.01 dps/degC x 5 degC, UNCONFIRMED)
 }
 
 
@@ -51,6 +55,9 @@ class NoiseModel:
     gyro_bias_dps: float = FLOORS["gyro_bias_dps"]
     launch_angle_deg: float = 0.1  # elevation servo repeatability (floor 0: UNCONFIRMED spec)
     cone_phase_deg: float = 0.0  # loading roll error
+    gate_timestamp_jitter_s: float = FLOORS["gate_timestamp_jitter_s"]
+    gate_spacing_m: float = FLOORS["gate_spacing_m"]
+    gyro_bias_drift_dps: float = FLOORS["gyro_bias_drift_dps"]
 
     def __post_init__(self) -> None:
         for f in fields(self):
