@@ -22,6 +22,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActuatorEvent.msg"
   "msg/IgnitionTrim.msg"
   "msg/ExitSpeed.msg"
+  "msg/MissionStep.msg"
   "srv/SelectSite.srv"
   "srv/SolveLaunch.srv"
   "srv/UploadPlan.srv"
