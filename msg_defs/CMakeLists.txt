@@ -22,6 +22,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActuatorEvent.msg"
   "msg/IgnitionTrim.msg"
   "msg/ExitSpeed.msg"
+  "msg/ImuSamples.msg"
+  "msg/LaunchTruth.msg"
   "msg/MissionStep.msg"
   "srv/SelectSite.srv"
   "srv/SolveLaunch.srv"
