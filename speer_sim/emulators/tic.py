@@ -139,8 +139,14 @@ class TicEmulator:
     """The model behind a pty master fd. `handle(chunk, t)` is the pure byte core; `start()`
     runs it in a thread on wall time."""
 
-    def __init__(self, model: TicModel | None = None, fd: int | None = None, device: int = 14,
-                 garbage_prob: float = 0.0, seed: int = 0) -> None:
+    def __init__(
+        self,
+        model: TicModel | None = None,
+        fd: int | None = None,
+        device: int = 14,
+        garbage_prob: float = 0.0,
+        seed: int = 0,
+    ) -> None:
         self.model = model if model is not None else TicModel()
         self.fd = fd
         self.device = device
@@ -182,7 +188,7 @@ class TicEmulator:
             if not 1 <= length <= 15:
                 m.serial_format_error()
                 return b""
-            block = m.variables()[offset:offset + length].ljust(length, b"\0")
+            block = m.variables()[offset : offset + length].ljust(length, b"\0")
             if pkt.cmd == 0xA2:
                 m.clear_errors_occurred()
             self.answers += 1
@@ -248,9 +254,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--garbage-prob", type=float, default=0.0, help="probability an answer is garbage")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
-    model = TicModel(max_speed_steps_s=args.max_speed, max_accel_steps_s2=args.max_accel,
-                     command_timeout_s=args.command_timeout,
-                     reverse_limit_at=None if args.no_limit_switch else 0.0)
+    model = TicModel(
+        max_speed_steps_s=args.max_speed,
+        max_accel_steps_s2=args.max_accel,
+        command_timeout_s=args.command_timeout,
+        reverse_limit_at=None if args.no_limit_switch else 0.0,
+    )
     model.faults.stall_at = args.stall_at
     master, slave, path = open_pty()
     emu = TicEmulator(model, master, args.device, args.garbage_prob, args.seed)

@@ -3,17 +3,18 @@
 ROS interface (names relative to the node's namespace unless absolute; SI units, sim time):
 - Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Release and ignition take effect at
   their `header.stamp` (sim time), exactly, whatever the tick: the world integrates to the stamp,
-  applies the event and integrates on. Configuration events (elevation, preload -- accepted again and
-  again as the stepper moves --, wheels, loading attitude, reset) with a zero stamp are applied at
-  the integrated time, with a stamp at that stamp. Refused, with a reason logged (throttled) and
-  counted on /diagnostics (`count/rejected_events`, `count/refused_<reason>`, errors by exception
-  name), the world running on: a release or ignition stamped zero (`unstamped`); any stamp behind the
-  integrated state (`past`: the world never rewinds), more than `max_event_age_s` behind now
-  (`stale`) or more than `max_event_lead_s` ahead (`far_future`); non-finite or impossible values, an
-  elevation outside the launcher's range, wheel speeds beyond twice the servo limit (`bad_value`,
-  `missing_value`); an event impossible when its stamp comes (`in_tube`: ignition before separation,
-  `not_launched`, `released`: a second release before EVENT_RESET, `ignition_refused`). Wheel speeds
-  between the servo limit and twice it saturate at the limit (`count/saturated_wheel_commands`).
+  applies the event and integrates on. Configuration events (elevation, preload -- accepted again
+  and again as the stepper moves --, wheels, loading attitude, reset) take effect on arrival, at the
+  integrated time, whatever their stamp (the launcher's state matters at the release). Refused, with
+  a reason logged (throttled) and counted on /diagnostics (`count/rejected_events`,
+  `count/refused_<reason>`, errors by exception name), the world running on: a release or ignition
+  stamped zero (`unstamped`); any stamp behind the integrated state (`past`: the world never
+  rewinds), more than `max_event_age_s` behind now (`stale`) or more than `max_event_lead_s` ahead
+  (`far_future`); non-finite or impossible values, an elevation outside the launcher's range, wheel
+  speeds beyond twice the servo limit (`bad_value`, `missing_value`); an event impossible when its
+  stamp comes (`in_tube`: ignition before separation, `not_launched`, `released`: a second release
+  before EVENT_RESET, `ignition_refused`). Wheel speeds between the servo limit and twice it
+  saturate at the limit (`count/saturated_wheel_commands`).
 - Publishes `/clock` (rosgraph_msgs/Clock) every tick, then the truth at the integrated time (the
   /clock value): `sim/bot_pose` (geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist`
   (geometry_msgs/TwistStamped: linear in the terrain frame, angular in body axes), `sim/bot_phase`

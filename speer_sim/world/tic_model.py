@@ -242,11 +242,24 @@ class TicModel:
     def variables(self) -> bytes:
         """The variable block (Get Variable reads slices of it), little-endian fields."""
         b = bytearray(VARIABLES_SIZE)
-        struct.pack_into("<BBHI", b, 0x00, self.operation_state, self.misc_flags, self.error_status,
-                         self.errors_occurred & 0xFFFFFFFF)
+        struct.pack_into(
+            "<BBHI",
+            b,
+            0x00,
+            self.operation_state,
+            self.misc_flags,
+            self.error_status,
+            self.errors_occurred & 0xFFFFFFFF,
+        )
         struct.pack_into("<Bi", b, 0x09, self.planning, int(self.stepper.target))
-        struct.pack_into("<III", b, 0x16, round(self.max_speed_steps_s * 10_000),
-                         round(self.max_decel_steps_s2 * 100), round(self.max_accel_steps_s2 * 100))
+        struct.pack_into(
+            "<III",
+            b,
+            0x16,
+            round(self.max_speed_steps_s * 10_000),
+            round(self.max_decel_steps_s2 * 100),
+            round(self.max_accel_steps_s2 * 100),
+        )
         vel = max(-(2**31), min(2**31 - 1, round(self.velocity * 10_000)))
         struct.pack_into("<ii", b, 0x22, round(self.position), vel)
         struct.pack_into("<HI", b, 0x33, self.vin_mv, round((self.t - self.t0) * 1000) & 0xFFFFFFFF)

@@ -7,12 +7,15 @@ flight is stepped incrementally: dynamics/flight.FlightStepper, never re-flown f
 Truth is answered at the integrated time `t_s`: the bot's state, its true IMU at every sample time
 k / imu_odr_hz passed on the way (`take_imu_samples`), the launch record, the rangefinder's ray.
 
-Event timing (EventPolicy): a stamp that is not finite or not > 0 is refused for release and
-ignition (an unstamped configuration event is applied at the integrated time), as is one behind the
-integrated state (the world never rewinds), more than max_age_s behind `now` (stale), or more than
-max_lead_s ahead of it (far future). An accepted event is applied at its stamp; one that turns out
-impossible when its time comes (ignition before separation, a second release) is refused then, with
-its reason, and changes nothing.
+Event timing (EventPolicy): release and ignition take effect at their stamps. A stamp that is not
+finite or not > 0 is refused (unstamped), as is one behind the integrated state (the world never
+rewinds), more than max_age_s behind `now` (stale), or more than max_lead_s ahead of it (far
+future). Configuration events (elevation, preload, wheels, loading attitude, reset) set the
+launcher's state and take effect when they arrive, at the integrated time, whatever their stamp
+(senders stamp them with their own clock: the preload node with sim time a tick behind, or wall
+time). An accepted event is applied at its stamp; one that turns out impossible when its time comes
+(ignition before separation, a second release) is refused then, with its reason, and changes
+nothing.
 
 Phases: loaded (in the wheels: spinning at the wheels' rate with this bot's slips, drawn when it is
 loaded), the stroke (latch open to separation, integrated whole when the latch opens: 5-20 ms
@@ -183,15 +186,15 @@ class SimWorld:
 
     # --- events ---------------------------------------------------------------------------------
     def submit(self, kind: str, values: tuple[float, ...], stamp_s: float | None, now_s: float) -> None:
-        """Check an event and queue it at its stamp (None or 0: a configuration event applied at
-        once, at the integrated time t_s). Raises ActuatorEventError with a reason; then nothing is
-        queued."""
+        """Check an event and queue it at its stamp (release, ignition); a configuration event is
+        applied at once, at the integrated time t_s, whatever its stamp. Raises ActuatorEventError
+        with a reason; then nothing changes."""
         if kind not in EVENTS:
             raise ActuatorEventError(f"unknown event {kind!r}", "unknown_event")
         vals = tuple(float(v) for v in values)
         self._check_values(kind, vals)
-        if (stamp_s is None or stamp_s == 0.0) and kind not in TIMED_EVENTS:
-            self._apply(kind, vals)  # at the integrated time, now
+        if kind not in TIMED_EVENTS:
+            self._apply(kind, vals)  # the launcher's state, at the integrated time: its stamp is not used
             return
         stamp = math.nan if stamp_s is None else float(stamp_s)
         if not math.isfinite(stamp) or stamp <= 0.0:
