@@ -89,6 +89,11 @@ def test_light_gate_refers_the_speed_to_the_muzzle_gate() -> None:
     assert est.speed_mps == pytest.approx(v1, abs=2e-5)
     naive = light_gate.estimate(edges, 3.4)
     assert naive.speed_mps > est.speed_mps + 5e-3
+    # the muzzle gate 35 mm past separation: the bot left the plate faster, and earlier
+    cfg = LightGateConfig(muzzle_gate_after_separation_m=0.035)
+    back = light_gate.estimate(edges, 3.4, cfg, launch_angle_rad=th, gravity_mps2=g)
+    assert back.speed_mps == pytest.approx(math.sqrt(v1 * v1 + 2 * a * 0.035), abs=2e-5)
+    assert back.separation_s == pytest.approx(est.separation_s - (back.speed_mps - v1) / a, abs=1e-6)
 
 
 @pytest.mark.parametrize(

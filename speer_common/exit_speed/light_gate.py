@@ -8,7 +8,11 @@ see independent jitter, the spacing error is common). Between the gates the bot 
 against gravity along the tube, so the mean speed over an interval is referred to the instant the
 leading edge crosses gate 1, which marks separation on the launcher clock:
 v_sep = spacing / dt - g sin(theta) dt / 2 (the bot was faster at the first gate, slower at the second;
-the interval's mean speed holds at its midpoint, dt/2 before gate 1).
+the interval's mean speed holds at its midpoint, dt/2 before gate 1; the trailing edges' interval is
+carried forward by the lead-to-trail time measured at gate 1). When the gate sits
+`muzzle_gate_after_separation_m` past the point where the bot leaves the plate (the spring's natural
+length; launcher geometry), the speed is carried back to separation with the same deceleration,
+v_sep^2 = v_1^2 + 2 g sin(theta) d, and separation_s moves back by the time that took.
 
 1 sigma: (sigma_v / v)^2 = (spacing_sigma / spacing)^2 + 2 jitter^2 / (dt^2 n), n intervals.
 Refused, with the reason: no edges, a gate that fired alone, an interval <= 0, a clock that went
@@ -45,12 +49,15 @@ class LightGateConfig:
     spacing_m: float = 0.030
     spacing_sigma_m: float = 1.0e-4
     timestamp_jitter_s: float = 20.0e-6
+    muzzle_gate_after_separation_m: float = 0.0
     plausible_rel: float = PLAUSIBLE_REL
 
     def __post_init__(self) -> None:
         require_finite("light gate spacing_m", self.spacing_m, positive=True)
         require_finite("light gate spacing_sigma_m", self.spacing_sigma_m, non_negative=True)
         require_finite("light gate timestamp_jitter_s", self.timestamp_jitter_s, non_negative=True)
+        require_finite("light gate muzzle_gate_after_separation_m", self.muzzle_gate_after_separation_m,
+                       non_negative=True)
         require_finite("light gate plausible_rel", self.plausible_rel, positive=True)
 
 
@@ -82,7 +89,7 @@ def estimate(
     fired = sorted({g for g, _b in first_edge})
     if len(fired) < 2:
         return refused(SOURCE, f"only gate {fired[0]} fired: no interval")
-    intervals: list[float] = []
+    intervals: list[tuple[float, bool]] = []
     for broken in (True, False):
         a, b = first_edge.get((0, broken)), first_edge.get((1, broken))
         if a is None or b is None:
@@ -92,15 +99,25 @@ def estimate(
             return refused(
                 SOURCE, f"gate interval {dt * 1e6:.1f} us is not positive ({'leading' if broken else 'trailing'} edges)"
             )
-        intervals.append(dt)
+        intervals.append((dt, broken))
     if not intervals:
         return refused(SOURCE, "the two gates saw no edge of the same kind (leading/trailing)")
     decel = gravity_mps2 * math.sin(launch_angle_rad)
-    speeds = [cfg.spacing_m / dt - 0.5 * decel * dt for dt in intervals]
-    speed = sum(speeds) / len(speeds)
-    dt_mean = sum(intervals) / len(intervals)
+    # each interval's mean speed holds at its midpoint; carried to the leading edge at gate 1 (the
+    # trailing edges cross it later, by the measured lead-to-trail time there)
+    lead1 = first_edge.get((1, True))
+    trail1 = first_edge.get((1, False))
+    lag = (trail1 - lead1) * 1e-9 if lead1 is not None and trail1 is not None and trail1 > lead1 else 0.0
+    speeds = [cfg.spacing_m / dt - 0.5 * decel * dt + (0.0 if kind else decel * lag)
+              for dt, kind in intervals]
+    v1 = sum(speeds) / len(speeds)
+    d = cfg.muzzle_gate_after_separation_m
+    speed = math.sqrt(v1 * v1 + 2.0 * decel * d)
+    back_s = (speed - v1) / decel if decel > 0.0 else d / v1
+    dt_mean = sum(dt for dt, _k in intervals) / len(intervals)
     jitter_rel2 = 2.0 * cfg.timestamp_jitter_s**2 / (dt_mean**2 * len(intervals))
     rel = math.sqrt((cfg.spacing_sigma_m / cfg.spacing_m) ** 2 + jitter_rel2)
     sep_ns = first_edge.get((1, True))  # no leading edge at the muzzle: separation unknown (NaN)
-    est = ExitSpeedEstimate(SOURCE, True, "", speed, speed * rel, math.nan if sep_ns is None else sep_ns * 1e-9)
+    sep = math.nan if sep_ns is None else sep_ns * 1e-9 - back_s
+    est = ExitSpeedEstimate(SOURCE, True, "", speed, speed * rel, sep)
     return check_plausible(est, plan_speed_mps, cfg.plausible_rel)

@@ -73,7 +73,7 @@ class SpinLoopConfig:
             raise InputError("spin loop max_corrections must be >= 1 and min_samples >= 2")
 
 
-def _rotate_inverse(q: Sequence[float], v: FloatArray) -> FloatArray:
+def _rotate_inverse(q: Sequence[float] | FloatArray, v: FloatArray) -> FloatArray:
     """R(q)^T v for a unit quaternion (w, x, y, z), body -> launch frame."""
     w, x, y, z = (float(c) for c in q)
     n = math.sqrt(w * w + x * x + y * y + z * z)
@@ -107,7 +107,7 @@ class SpinLoop:
     batch of samples until the state is converged or failed."""
 
     plan: LaunchSolution
-    loading_attitude: Sequence[float]
+    loading_attitude: Sequence[float] | FloatArray
     config: SpinLoopConfig = field(default_factory=SpinLoopConfig)
     state: str = IDLE
     bias: FloatArray | None = None

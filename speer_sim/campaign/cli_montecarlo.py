@@ -16,7 +16,7 @@ from typing import Any
 
 from speer_common.plan import InputError, LauncherParams, require_finite
 from speer_launcher.cli.solve import add_solver_options, solver_config_from_args
-from speer_sim.campaign import montecarlo
+from speer_sim.campaign import closed_loop
 from speer_sim.world import scenario
 
 LAUNCHER_KEYS = tuple(f.name for f in fields(LauncherParams))
@@ -26,7 +26,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", required=True, help="scenario name in config/scenarios or a YAML path")
     parser.add_argument("--runs", type=int, default=1000, help="number of plan-and-fly runs")
     parser.add_argument("--seed", type=int, default=0, help="random seed (runs are reproducible)")
-    parser.add_argument("--workers", type=int, default=2, help="solver worker processes")
+    parser.add_argument(
+        "--workers", type=int, default=2, help="local Dask worker processes (1: in-process; same results either way)"
+    )
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS")
+    parser.add_argument(
+        "--loop",
+        choices=closed_loop.LOOPS,
+        default="closed",
+        help="closed: measure the exit speed, retime the ignition, close the spin on the gyro, stop margin "
+        "from the error budget; open: fly the plan as uplinked",
+    )
+    parser.add_argument(
+        "--exit-speed", choices=closed_loop.EXIT_SPEEDS, default="light_gate", help="closed loop's exit-speed sensor"
+    )
+    parser.add_argument(
+        "--stop-confidence",
+        type=float,
+        default=closed_loop.LoopParams.confidence_sigma,
+        help="closed loop: stop height = this many sigmas of the remaining burn-end height error",
+    )
     parser.add_argument(
         "--angle",
         choices=("nominal", "per-run"),
@@ -87,6 +106,10 @@ def _fmt(d: dict[str, Any], indent: str = "") -> str:
     )
 
 
+def _num(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:.4f}"
+
+
 def _fmt_los(los: dict[str, Any], indent: str = "") -> str:
     hit = "nothing" if los["nominal_hit_m"] is None else f"terrain at {los['nominal_hit_m']:.2f} m"
     state = "BLOCKED" if los["nominal_blocked"] else "clear"
@@ -108,35 +131,52 @@ def run(args: argparse.Namespace) -> int:
     try:
         overrides = launcher_overrides(args.set)
         solver = solver_config_from_args(args)
-        res = montecarlo.run(
-            args.scenario,
-            args.runs,
-            args.seed,
-            workers=max(args.workers, 1),
-            with_baseline=not args.no_baseline,
-            angle_mode="nominal" if args.angle == "nominal" else "per-run",
-            hardware=overrides,
-            require_line_of_sight=args.require_line_of_sight,
-            solver=solver,
-        )
+        kw: dict[str, Any] = {
+            "workers": max(args.workers, 1),
+            "scheduler": args.scheduler,
+            "with_baseline": not args.no_baseline,
+            "angle_mode": "nominal" if args.angle == "nominal" else "per-run",
+            "hardware": overrides,
+            "require_line_of_sight": args.require_line_of_sight,
+            "solver": solver,
+            "params": closed_loop.LoopParams(
+                confidence_sigma=require_finite("--stop-confidence", args.stop_confidence, non_negative=True)
+            ),
+        }
+        res = closed_loop.run(args.scenario, args.runs, args.seed, loop=args.loop, exit_speed=args.exit_speed, **kw)
+        other = None
+        if args.plot and args.loop == "closed":  # the plot compares with the open loop on the same draws
+            other = closed_loop.run(args.scenario, args.runs, args.seed, loop="open", **{**kw, "with_baseline": False})
     except (scenario.ScenarioError, InputError) as exc:
         print(f"speer montecarlo: {exc}", file=sys.stderr)
         return 2
-    summ = montecarlo.summary(res)
+    summ = closed_loop.summary(res)
     summ["launcher_overrides"] = overrides
     summ["solver"] = {"stop_height_m": solver.stop_height_m, "max_touchdown_speed_mps": solver.max_touchdown_speed_mps}
     if args.plot:
-        from speer_sim.campaign import plots
-
         sc = scenario.load(args.scenario)
-        summ["plot"] = str(plots.plot(res, args.plot, sc.target_xy))
+        closed, open_ = (res, other) if other is not None else (res, res)
+        summ["plot"] = closed_loop.plot(closed, open_, args.plot, sc.target_xy)
+        if other is not None:
+            blocked = other.los.blocked if args.require_line_of_sight else None
+            summ["open_loop"] = closed_loop.stats(other.flown, blocked, other.timing)
     if args.json:
         print(json.dumps(summ, indent=2))
     else:
+        loop = summ["loop"] + (f" ({summ['exit_speed']})" if summ["exit_speed"] else "")
         print(
-            f"Monte Carlo {summ['scenario']}: {summ['runs']} runs, seed {summ['seed']}, {summ['runs_per_s']:.0f} runs/s"
+            f"Monte Carlo {summ['scenario']}: {summ['runs']} runs, seed {summ['seed']}, {loop} loop, "
+            f"{summ['runs_per_s']:.0f} runs/s"
         )
         print(_fmt(summ, "  "))
+        if summ["loop"] == "closed":
+            ee, se = summ["exit_speed_error_mps"], summ["spin_rate_error_radps"]
+            print(
+                f"  exit speed error p50 {_num(ee['p50'])}  p95 {_num(ee['p95'])} m/s; spin rate error p50 "
+                f"{_num(se['p50'])}  p95 {_num(se['p95'])} rad/s; stop height {summ['stop_height_m']:.3f} m"
+            )
+            for reason, count in summ["refusals"].items():
+                print(f"  refused {count}x: {reason}")
         print(_fmt_los(summ["line_of_sight"], "  "))
         if "baseline" in summ:
             print(f"  baseline: {summ['baseline']['rule']}")
