@@ -49,7 +49,7 @@ from speer_sim.campaign import baseline, montecarlo
 from speer_sim.dynamics.flight import FlightConfig
 from speer_sim.dynamics.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spin_transfer import body_rates
-from speer_sim.dynamics.spring_launch import launch
+from speer_sim.dynamics.spring_launch import launch, loss_scale_for
 from speer_sim.sensors.imu_model import G0, ImuModel, ImuSpec, in_tube_specific_force
 from speer_sim.world import scenario
 from speer_sim.world.bot_timing import BotTimingParams
@@ -473,8 +473,9 @@ def exit_speed_sigma(sc: scenario.Scenario, plan: LaunchSolution, exit_speed: st
                                                   nz.gate_timestamp_jitter_s / dt)
     tr = sc.truth
     comp = tr.compression_m(np.array([float(plan.stepper_target_microsteps)]))
-    stroke = launch(tr.spring(), comp, np.array([tr.launcher.spring_efficiency]), plan.launch_angle_rad,
-                    tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
+    sp = tr.spring()  # the rated stroke: its friction and drag at the rated efficiency's loss scale
+    stroke = launch(sp, comp, plan.launch_angle_rad, tr.bot.mass_kg, sc.gravity_mps2,
+                    loss_scale=loss_scale_for(tr.launcher.spring_efficiency, sp), record_pulse=True)
     dt = 1.0 / sc.bot_timing.odr_hz
     tau = (0.5 + np.arange(-4, math.ceil(float(stroke.stroke_time_s[0]) / dt) + 6)) * dt
     push = np.interp(tau, stroke.pulse_t_s, stroke.pulse_accel_mps2[0], left=0.0, right=0.0)
