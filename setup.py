@@ -15,6 +15,7 @@ NODES = {
     "aim_node": "speer_launcher.nodes.aim_node:main",
     "preload_node": "speer_launcher.nodes.preload_node:main",
     "spin_node": "speer_launcher.nodes.spin_node:main",
+    "exit_speed_node": "speer_launcher.nodes.exit_speed_node:main",
     "sequencer_node": "speer_launcher.nodes.sequencer_node:main",
     "ground_link_node": "speer_launcher.nodes.ground_link_node:main",
     "bot_node": "speer_bot.nodes.bot_node:main",

@@ -23,7 +23,8 @@ NODE_EXECUTABLES = [e for e in EXECUTABLES if e != "speer"]
 def test_setup_declares_every_node_of_the_graph() -> None:
     assert set(NODE_EXECUTABLES) == {
         "rangefinder_node", "camera_node", "site_selector_node", "trajectory_solver_node", "aim_node",
-        "preload_node", "spin_node", "sequencer_node", "ground_link_node", "bot_node", "sim_world_node",
+        "preload_node", "spin_node", "exit_speed_node", "sequencer_node", "ground_link_node", "bot_node",
+        "sim_world_node",
         "bringup",
     }
 
