@@ -103,14 +103,13 @@ def test_sim_gates_reproduce_the_truth_through_the_estimator() -> None:
     sim = SimGates(L, 0.0, 0.0, D, seed=1)
     edges = sim.edges(T1, V, th, g)
     cfg = LightGateConfig(spacing_m=L, spacing_sigma_m=0.0)
-    leading = leading_edges(edges)  # what the node feeds the core (see exit_speed_node: edges_used)
-    est = estimate(leading, V, cfg, launch_angle_rad=th, gravity_mps2=g)
-    assert est.valid and est.speed_mps == pytest.approx(V, abs=1e-6) and est.separation_s == T1 * 1e-9
-    # the trailing edges come D / v later, when gravity has slowed the bot by g sin(theta) D / v: the
-    # core refers their interval to separation as if it were the leading one (a bias of ~a D / 2 v)
+    # both edge kinds: the trailing edges come D / v later, when gravity has slowed the bot by
+    # g sin(theta) D / v (14 mm/s here); the core carries their interval back to separation
     both = estimate(edges, V, cfg, launch_angle_rad=th, gravity_mps2=g)
-    a = g * math.sin(th)
-    assert both.speed_mps == pytest.approx(V - a * D / V / 2.0, abs=2e-4)
+    assert both.valid and both.speed_mps == pytest.approx(V, abs=1e-6) and both.separation_s == T1 * 1e-9
+    leading = estimate(leading_edges(edges), V, cfg, launch_angle_rad=th, gravity_mps2=g)
+    assert leading.valid and leading.speed_mps == pytest.approx(V, abs=1e-6)
+    assert leading.sigma_mps > both.sigma_mps  # one interval instead of two
 
 
 def test_sim_gate_noise_matches_the_estimators_sigma() -> None:

@@ -78,10 +78,7 @@ class LaunchWindow:
 
 
 def leading_edges(edges: Sequence[GateEdge]) -> list[GateEdge]:
-    """Only the beam breaks: the front of the bot, which reaches the muzzle gate at separation.
-    The trailing edges come D / v later, when gravity along the tube has already slowed the bot,
-    and speer_common/exit_speed/light_gate.py refers their interval to separation as it does the
-    leading one: a bias of about g sin(theta) D / (2 v) (9 mm/s on the 40 m plan) that the
-    averaging would add. Until the core corrects it, the node uses the leading edges alone."""
+    """Only the beam breaks (the bot's front). For gates whose trailing edges cannot be trusted (a
+    beam that recovers slowly, a bot surface that leaks light): one interval instead of two, a
+    sqrt(2) larger jitter term, no dependence on the bot's diameter."""
     return [e for e in edges if e.beam_broken]
-

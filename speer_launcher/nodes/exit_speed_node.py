@@ -5,9 +5,9 @@ ROS interface (names relative to /launcher):
   launch: `header.stamp` = separation (the leading edge at the muzzle gate) on the launcher clock,
   `header.frame_id` "launcher", `source` "light_gate", `valid`, `reason` (why refused; empty when
   valid), `speed_mps` (m/s along the tube at separation, NaN when refused), `sigma_mps` (m/s, 1 sigma).
-  A launch is the edges from the first one until `window_s` later, debounced; by default only the
-  beam breaks (leading edges) reach the core (`edges_used`; edges.leading_edges says why). Refused readings (a gate that
-  fired alone, edges in reversed order, an implausible speed, no plan to check against) are
+  A launch is the edges from the first one until `window_s` later, debounced; `edges_used`
+  (both | leading) picks the edges the core sees (edges.leading_edges says when leading alone is
+  better). Refused readings (a gate that fired alone, edges in reversed order, an implausible speed, no plan to check against) are
   published too, with the reason, so the sequencer knows to fly open loop.
 - subscribes `solution` (speer_msgs/msg/LaunchSolution, latched): the plan's launch speed (the
   plausibility band), launch angle and gravity (the deceleration between the gates).
@@ -76,7 +76,7 @@ SPECS = (
               max_value=1.0),
     ParamSpec("debounce_s", 0.0005, "edges closer than this on one line are bounce, s", min_value=0.0,
               max_value=0.01),
-    ParamSpec("edges_used", "leading", "gate edges fed to the core: leading (beam breaks) or both",
+    ParamSpec("edges_used", "both", "gate edges fed to the core: both, or leading (beam breaks) only",
               choices=("leading", "both")),
     ParamSpec("window_s", 0.5, "a launch's edges: from the first one until this later, s", min_value=0.05,
               max_value=5.0),
