@@ -7,8 +7,9 @@ ROS interface (names relative to /launcher):
   valid), `speed_mps` (m/s along the tube at separation, NaN when refused), `sigma_mps` (m/s, 1 sigma).
   A launch is the edges from the first one until `window_s` later, debounced; `edges_used`
   (both | leading) picks the edges the core sees (edges.leading_edges says when leading alone is
-  better). Refused readings (a gate that fired alone, edges in reversed order, an implausible speed, no plan to check against) are
-  published too, with the reason, so the sequencer knows to fly open loop.
+  better). Refused readings (a gate that fired alone, edges in reversed order, an implausible
+  speed, no plan to check against) are published too, with the reason, so the sequencer knows to
+  fly open loop.
 - subscribes `solution` (speer_msgs/msg/LaunchSolution, latched): the plan's launch speed (the
   plausibility band), launch angle and gravity (the deceleration between the gates).
 - `/diagnostics`: edges, bounces absorbed, edges the kernel dropped, launches, refusals.
