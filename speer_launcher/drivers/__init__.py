@@ -1,0 +1,1 @@
+"""Device drivers, one folder per device (PX4 style): byte protocol, backends."""

@@ -1,0 +1,212 @@
+"""`maestro_serial`: the Pololu Maestro over pyserial (TTL UART or the USB command port).
+
+One `MaestroLink` per serial port, shared by every node of the process (`shared_link`): the spin
+wheels and the aim servos sit on one Maestro, and in the composed bring-up both nodes talk to it
+through one file descriptor under one lock. Separate processes need separate ports (or Maestros).
+
+Queries flush stale input first and then read exactly two bytes: fewer within `timeout_s` is a
+MaestroTimeout (device gone or mute), more is MaestroGarbage, as is a value the device cannot
+send. After any failure the link is marked `needs_reconnect`; `reconnect()` reopens the port and
+sends the baud-detection byte again. Nothing here moves a servo on its own: `open()` only sends
+0xAA (baud detection) and reads the error register once to check the device answers.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+
+import serial
+
+from speer_launcher.drivers.maestro import protocol as p
+
+
+@dataclass
+class LinkStats:
+    """Counters for /diagnostics, by failure type."""
+
+    commands: int = 0
+    queries: int = 0
+    reconnects: int = 0
+    failures: dict[str, int] = field(default_factory=dict)
+
+    def fail(self, exc: Exception) -> None:
+        name = type(exc).__name__
+        self.failures[name] = self.failures.get(name, 0) + 1
+
+
+class MaestroLink:
+    def __init__(self, port: str, baud: int = 115200, device: int = p.DEFAULT_DEVICE, timeout_s: float = 0.1) -> None:
+        if not port:
+            raise p.MaestroError("maestro_serial: parameter `port` is empty", retriable=False)
+        self.port_name, self.baud, self.device, self.timeout_s = port, int(baud), int(device), float(timeout_s)
+        self.lock = threading.RLock()
+        self.stats = LinkStats()
+        self._ser: serial.Serial | None = None
+        self.needs_reconnect = True
+
+    # --- connection ------------------------------------------------------------------------
+    def open(self) -> int:
+        """Open the port, send the baud-detection byte, read (and so clear) the error bits.
+        Returns the error bits found (but the protocol bit, which the 0xAA itself may set on a
+        device already synchronised); raises MaestroError if the device does not answer."""
+        with self.lock:
+            self._close_port()
+            try:
+                self._ser = serial.Serial(self.port_name, self.baud, timeout=self.timeout_s, write_timeout=1.0)
+                self._ser.reset_input_buffer()
+                self._ser.write(bytes([p.POLOLU_START]))
+                self._ser.flush()
+            except (serial.SerialException, OSError) as exc:
+                self._close_port()
+                err = p.MaestroError(f"cannot open {self.port_name}: {exc}")
+                self.stats.fail(err)
+                raise err from exc
+            # to a device whose baud is already set the lone 0xAA is a packet cut short by the
+            # next one (protocol error bit): ours, so it is read, cleared and not reported
+            bits = self.get_errors_raw() & ~p.PROTOCOL_ERROR_BIT
+            self.needs_reconnect = False
+            return bits
+
+    def reconnect(self) -> int:
+        with self.lock:
+            self.stats.reconnects += 1
+            return self.open()
+
+    def _close_port(self) -> None:
+        if self._ser is not None:
+            try:
+                self._ser.close()
+            except (serial.SerialException, OSError):
+                pass  # a device already gone: nothing more to release
+            self._ser = None
+
+    def close(self) -> None:
+        with self.lock:
+            self._close_port()
+            self.needs_reconnect = True
+
+    @property
+    def is_open(self) -> bool:
+        return self._ser is not None and not self.needs_reconnect
+
+    # --- bytes -----------------------------------------------------------------------------
+    def _port(self) -> serial.Serial:
+        if self._ser is None:
+            raise p.MaestroError(f"{self.port_name} is not open")
+        return self._ser
+
+    def _write(self, data: bytes) -> None:
+        try:
+            port = self._port()
+            port.write(data)
+            port.flush()
+        except (serial.SerialException, OSError) as exc:
+            self.needs_reconnect = True
+            err = p.MaestroError(f"write to {self.port_name} failed: {exc}")
+            self.stats.fail(err)
+            raise err from exc
+
+    def _query(self, data: bytes, what: str) -> bytes:
+        try:
+            port = self._port()
+            port.reset_input_buffer()
+            port.write(data)
+            port.flush()
+            reply = port.read(p.REPLY_LEN)
+            if len(reply) < p.REPLY_LEN:
+                raise p.MaestroTimeout(
+                    f"{what}: {len(reply)} of {p.REPLY_LEN} bytes from {self.port_name} within {self.timeout_s:g} s"
+                )
+            if port.in_waiting:
+                extra = port.read(port.in_waiting)
+                raise p.MaestroGarbage(f"{what}: {len(extra)} unexpected extra byte(s) {extra[:8].hex(' ')}")
+        except (serial.SerialException, OSError) as exc:
+            self.needs_reconnect = True
+            err = p.MaestroError(f"{what} on {self.port_name} failed: {exc}")
+            self.stats.fail(err)
+            raise err from exc
+        except p.MaestroError as exc:
+            self.needs_reconnect = True
+            self.stats.fail(exc)
+            raise
+        return reply
+
+    # --- commands --------------------------------------------------------------------------
+    def set_target(self, channel: int, pulse_s: float) -> None:
+        """Pulse width in seconds (0 = pulses off)."""
+        with self.lock:
+            self._write(p.set_target(self.device, channel, p.pulse_to_quarter_us(pulse_s)))
+            self.stats.commands += 1
+
+    def set_speed(self, channel: int, speed: int) -> None:
+        with self.lock:
+            self._write(p.set_speed(self.device, channel, speed))
+            self.stats.commands += 1
+
+    def set_acceleration(self, channel: int, accel: int) -> None:
+        with self.lock:
+            self._write(p.set_acceleration(self.device, channel, accel))
+            self.stats.commands += 1
+
+    def get_position(self, channel: int) -> float:
+        """The pulse width the channel outputs now (s), ramping under speed/acceleration limits."""
+        with self.lock:
+            reply = self._query(p.get_position(self.device, channel), f"Get Position ch {channel}")
+            try:
+                q = p.decode_position(reply)
+            except p.MaestroGarbage as exc:
+                self.needs_reconnect = True
+                self.stats.fail(exc)
+                raise
+            self.stats.queries += 1
+            return p.quarter_us_to_pulse(q)
+
+    def get_errors_raw(self) -> int:
+        with self.lock:
+            reply = self._query(p.get_errors(self.device), "Get Errors")
+            try:
+                bits = p.decode_errors(reply)
+            except p.MaestroGarbage as exc:
+                self.needs_reconnect = True
+                self.stats.fail(exc)
+                raise
+            self.stats.queries += 1
+            return bits
+
+    def check_errors(self) -> None:
+        """Read (and clear) the error bits; raise MaestroDeviceError if any is set. Also the
+        keepalive that keeps the device's own serial timeout from sending the servos home."""
+        bits = self.get_errors_raw()
+        if bits:
+            err = p.MaestroDeviceError(bits)
+            self.stats.fail(err)
+            raise err
+
+
+_SHARED: dict[str, MaestroLink] = {}
+_SHARED_LOCK = threading.Lock()
+
+
+def shared_link(port: str, baud: int, device: int, timeout_s: float = 0.1) -> MaestroLink:
+    """The process's one link on `port` (created on first use). A second user asking for another
+    baud or device number on the same port is a configuration error."""
+    with _SHARED_LOCK:
+        link = _SHARED.get(port)
+        if link is None:
+            link = _SHARED[port] = MaestroLink(port, baud, device, timeout_s)
+        elif (link.baud, link.device) != (int(baud), int(device)):
+            raise p.MaestroError(
+                f"{port} is already open at {link.baud} baud for device {link.device}; "
+                f"asked for {baud} baud, device {device}",
+                retriable=False,
+            )
+        return link
+
+
+def release_shared(port: str) -> None:
+    """Close and forget the shared link (tests; node shutdown of the last user)."""
+    with _SHARED_LOCK:
+        link = _SHARED.pop(port, None)
+    if link is not None:
+        link.close()
