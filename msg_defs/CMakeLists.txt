@@ -25,6 +25,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/UploadPlan.srv"
   "srv/ArmBot.srv"
   "srv/RayCast.srv"
+  "srv/SetAngle.srv"
+  "srv/Release.srv"
   "action/Preload.action"
   "action/SpinUp.action"
   "action/LaunchBot.action"

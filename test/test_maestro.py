@@ -27,7 +27,7 @@ def test_set_target_bytes_match_the_manuals_example() -> None:
         p.set_acceleration(12, 0, 256)
     with pytest.raises(ValueError, match="not a finite"):
         p.pulse_to_quarter_us(float("nan"))
-    with pytest.raises(p.MaestroGarbage, match="undefined bits"):
+    with pytest.raises(p.MaestroGarbageError, match="undefined bits"):
         p.decode_errors(bytes([0x00, 0x80]))
 
 
@@ -71,7 +71,7 @@ def test_targets_positions_and_speed_ramp_over_a_pty(maestro: Any) -> None:
 
 
 def test_error_bits_set_by_the_device_are_reported_and_cleared(maestro: Any) -> None:
-    emu, link, _ = maestro
+    _, link, _ = maestro
     link.open()
     link.set_target(20, 1500e-6)  # the emulated device has 12 channels: protocol error on its side
     with pytest.raises(p.MaestroDeviceError, match="serial_protocol") as info:
@@ -91,7 +91,7 @@ def test_mute_device_times_out_and_its_own_serial_timeout_stops_the_wheels(pty_l
         with server.lock:
             emu.mute = True
         t0 = time.monotonic()
-        with pytest.raises(p.MaestroTimeout, match="0 of 2 bytes"):
+        with pytest.raises(p.MaestroTimeoutError, match="0 of 2 bytes"):
             link.get_position(0)
         assert time.monotonic() - t0 < 1.0
         assert link.needs_reconnect
@@ -113,7 +113,7 @@ def test_garbage_replies_are_refused_then_a_reconnect_recovers(maestro: Any) -> 
     with server.lock:
         emu.garbage = True
     for _ in range(5):
-        with pytest.raises((p.MaestroGarbage, p.MaestroTimeout)):
+        with pytest.raises((p.MaestroGarbageError, p.MaestroTimeoutError)):
             link.get_position(1)
     assert link.needs_reconnect and link.stats.failures
     with server.lock:

@@ -1,9 +1,13 @@
-"""Launcher actuator dynamics: spin-wheel servos (first-order, rate- and speed-limited) and the
-preload stepper (trapezoidal motion to a microstep target)."""
+"""Launcher actuator dynamics: spin-wheel servos (first-order, rate- and speed-limited), the
+Feedback 360 wheel as the Maestro drives it (pulse in, angle out, and its 910 Hz feedback PWM as
+GPIO edges) and the preload stepper (trapezoidal motion to a microstep target)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
 
 
 @dataclass
@@ -65,3 +69,113 @@ class Stepper:
 
     def at_target(self) -> bool:
         return self.position == float(self.target) and self.velocity == 0.0
+
+
+# --- Parallax Feedback 360 as the launcher's Maestro drives it -------------------------------
+# Control input (HARDWARE.md): 50 Hz pulses, 1480-1520 us stop, 1520-1720 us counter-clockwise
+# slow to fast, 1480-1280 us clockwise; 140 RPM no-load at full pulse. Under the launcher's load
+# the servo's own limit is the WheelServo's 120 RPM. Feedback output: 910 Hz PWM whose duty cycle
+# runs 2.9 % (angle 0) to 97.1 % over one turn (Parallax reference: 29-971 per mille, one unit of
+# the 943-unit span per 360/943 deg).
+SERVO_CENTER_S = 1500e-6
+SERVO_DEADBAND_S = 20e-6
+SERVO_SPAN_S = 200e-6
+SERVO_NO_LOAD_RADPS = 140.0 * 2.0 * math.pi / 60.0
+FEEDBACK_PWM_HZ = 910.0
+FEEDBACK_DUTY_MIN = 0.029
+FEEDBACK_DUTY_SPAN = 0.943
+
+
+@dataclass
+class FeedbackWheel:
+    """One wheel: pulse width in, true speed and shaft angle out (the sim's truth for the spin
+    node's sim backends). `gain` is the servo's speed per unit of nominal command under load
+    (not 1: the inner loop must find it); `servo.max_speed_radps` below the servo limit models a
+    wheel that cannot reach speed (binding, low supply)."""
+
+    servo: WheelServo
+    gain: float = 0.92
+    angle_rad: float = 0.0
+    pulse_s: float = 0.0
+    t_s: float | None = None
+    history: list[tuple[float, float]] = field(default_factory=list)  # (t, unwrapped angle)
+
+    def open_loop_speed(self, pulse_s: float) -> float:
+        """Steady speed the pulse asks of the motor (0 with pulses off or in the dead band)."""
+        off = pulse_s - SERVO_CENTER_S
+        if pulse_s <= 0.0 or abs(off) <= SERVO_DEADBAND_S:
+            return 0.0
+        frac = min((abs(off) - SERVO_DEADBAND_S) / SERVO_SPAN_S, 1.0)
+        return math.copysign(frac * SERVO_NO_LOAD_RADPS * self.gain, off)
+
+    def command(self, pulse_s: float, t_s: float) -> None:
+        self.advance(t_s)
+        self.pulse_s = float(pulse_s)
+        self.servo.command(self.open_loop_speed(self.pulse_s))
+
+    def advance(self, t_s: float, substep_s: float = 0.001) -> None:
+        if self.t_s is None:
+            self.t_s = t_s
+            self.history.append((t_s, self.angle_rad))
+            return
+        while self.t_s < t_s - 1e-12:
+            dt = min(substep_s, t_s - self.t_s)
+            w0 = self.servo.speed_radps
+            w1 = self.servo.step(dt)
+            self.angle_rad += 0.5 * (w0 + w1) * dt
+            self.t_s += dt
+            self.history.append((self.t_s, self.angle_rad))
+        if len(self.history) > 4000:  # keep the last few seconds for feedback sampling
+            del self.history[:2000]
+
+    @property
+    def speed_radps(self) -> float:
+        return self.servo.speed_radps
+
+    def angle_at(self, t_s: float) -> float:
+        """Unwrapped shaft angle at t_s (interpolated in the recorded history)."""
+        h = self.history
+        if not h or t_s >= h[-1][0]:
+            return self.angle_rad + self.servo.speed_radps * (t_s - (self.t_s or t_s))
+        lo, hi = 0, len(h) - 1
+        if t_s <= h[0][0]:
+            return h[0][1]
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            if h[mid][0] <= t_s:
+                lo = mid
+            else:
+                hi = mid
+        (t0, a0), (t1, a1) = h[lo], h[hi]
+        return a0 + (a1 - a0) * (t_s - t0) / max(t1 - t0, 1e-12)
+
+
+@dataclass
+class Feedback360Signal:
+    """The feedback wire of one wheel as GPIO edges: a rising edge every 1/910 s and a falling
+    edge after duty x period, duty = 2.9 % + 94.3 % x angle / 2 pi, with Gaussian timestamp jitter
+    (the kernel's interrupt latency). `lost` models a cut wire: no edges at all."""
+
+    wheel: FeedbackWheel
+    jitter_s: float = 2e-6
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+    lost: bool = False
+    period_s: float = 1.0 / FEEDBACK_PWM_HZ
+    _next_rise_s: float | None = None
+
+    def edges(self, t_s: float) -> list[tuple[int, bool]]:
+        """Edges (timestamp ns, rising) of every PWM period that ended by t_s, in order."""
+        self.wheel.advance(t_s)
+        if self._next_rise_s is None:
+            self._next_rise_s = t_s
+        out: list[tuple[int, bool]] = []
+        while self._next_rise_s + self.period_s <= t_s:
+            t0 = self._next_rise_s
+            turn = (self.wheel.angle_at(t0) / (2.0 * math.pi)) % 1.0
+            duty = FEEDBACK_DUTY_MIN + FEEDBACK_DUTY_SPAN * turn
+            j0, j1 = self.rng.normal(0.0, self.jitter_s, 2) if self.jitter_s > 0 else (0.0, 0.0)
+            if not self.lost:
+                out.append((round((t0 + j0) * 1e9), True))
+                out.append((round((t0 + duty * self.period_s + j1) * 1e9), False))
+            self._next_rise_s = t0 + self.period_s
+        return out

@@ -48,11 +48,11 @@ class MaestroError(BackendError):
     """Any failure talking to the Maestro."""
 
 
-class MaestroTimeout(MaestroError):
+class MaestroTimeoutError(MaestroError):
     """The device did not answer a query within the timeout (unplugged, powered off, muted)."""
 
 
-class MaestroGarbage(MaestroError):
+class MaestroGarbageError(MaestroError):
     """A reply of the wrong length, with extra bytes, or a value the device cannot send."""
 
 
@@ -140,7 +140,7 @@ REPLY_LEN = 2
 
 def _u16(reply: bytes, what: str) -> int:
     if len(reply) != REPLY_LEN:
-        raise MaestroGarbage(f"{what}: expected {REPLY_LEN} bytes, got {len(reply)} ({reply.hex(' ')})")
+        raise MaestroGarbageError(f"{what}: expected {REPLY_LEN} bytes, got {len(reply)} ({reply.hex(' ')})")
     return reply[0] | (reply[1] << 8)
 
 
@@ -148,12 +148,12 @@ def decode_position(reply: bytes) -> int:
     """Quarter microseconds; a servo channel never reports more than 14 bits."""
     q = _u16(reply, "Get Position")
     if q > MAX_14BIT:
-        raise MaestroGarbage(f"Get Position: {q} quarter-us is beyond what the device can output")
+        raise MaestroGarbageError(f"Get Position: {q} quarter-us is beyond what the device can output")
     return q
 
 
 def decode_errors(reply: bytes) -> int:
     bits = _u16(reply, "Get Errors")
     if bits & ~KNOWN_ERROR_MASK:
-        raise MaestroGarbage(f"Get Errors: undefined bits set in 0x{bits:04x}")
+        raise MaestroGarbageError(f"Get Errors: undefined bits set in 0x{bits:04x}")
     return bits

@@ -5,7 +5,7 @@ wheels and the aim servos sit on one Maestro, and in the composed bring-up both 
 through one file descriptor under one lock. Separate processes need separate ports (or Maestros).
 
 Queries flush stale input first and then read exactly two bytes: fewer within `timeout_s` is a
-MaestroTimeout (device gone or mute), more is MaestroGarbage, as is a value the device cannot
+MaestroTimeoutError (device gone or mute), more is MaestroGarbageError, as is a value the device cannot
 send. After any failure the link is marked `needs_reconnect`; `reconnect()` reopens the port and
 sends the baud-detection byte again. Nothing here moves a servo on its own: `open()` only sends
 0xAA (baud detection) and reads the error register once to check the device answers.
@@ -13,6 +13,7 @@ sends the baud-detection byte again. Nothing here moves a servo on its own: `ope
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from dataclasses import dataclass, field
 
@@ -75,10 +76,8 @@ class MaestroLink:
 
     def _close_port(self) -> None:
         if self._ser is not None:
-            try:
+            with contextlib.suppress(serial.SerialException, OSError):  # a device already gone
                 self._ser.close()
-            except (serial.SerialException, OSError):
-                pass  # a device already gone: nothing more to release
             self._ser = None
 
     def close(self) -> None:
@@ -115,12 +114,12 @@ class MaestroLink:
             port.flush()
             reply = port.read(p.REPLY_LEN)
             if len(reply) < p.REPLY_LEN:
-                raise p.MaestroTimeout(
+                raise p.MaestroTimeoutError(
                     f"{what}: {len(reply)} of {p.REPLY_LEN} bytes from {self.port_name} within {self.timeout_s:g} s"
                 )
             if port.in_waiting:
                 extra = port.read(port.in_waiting)
-                raise p.MaestroGarbage(f"{what}: {len(extra)} unexpected extra byte(s) {extra[:8].hex(' ')}")
+                raise p.MaestroGarbageError(f"{what}: {len(extra)} unexpected extra byte(s) {extra[:8].hex(' ')}")
         except (serial.SerialException, OSError) as exc:
             self.needs_reconnect = True
             err = p.MaestroError(f"{what} on {self.port_name} failed: {exc}")
@@ -155,7 +154,7 @@ class MaestroLink:
             reply = self._query(p.get_position(self.device, channel), f"Get Position ch {channel}")
             try:
                 q = p.decode_position(reply)
-            except p.MaestroGarbage as exc:
+            except p.MaestroGarbageError as exc:
                 self.needs_reconnect = True
                 self.stats.fail(exc)
                 raise
@@ -167,7 +166,7 @@ class MaestroLink:
             reply = self._query(p.get_errors(self.device), "Get Errors")
             try:
                 bits = p.decode_errors(reply)
-            except p.MaestroGarbage as exc:
+            except p.MaestroGarbageError as exc:
                 self.needs_reconnect = True
                 self.stats.fail(exc)
                 raise

@@ -1,0 +1,50 @@
+"""Wheel speeds from Feedback 360 edge lists: one decoder and speed estimator per wheel, and
+staleness on the node clock (a wheel whose feedback stops is None, not its last speed)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from speer_launcher.drivers.feedback360.decode import DutyCycleDecoder, SpeedEstimator
+
+
+@dataclass
+class WheelSpeedReader:
+    n_wheels: int = 2
+    window_s: float = 0.1
+    max_age_s: float = 0.1
+    decoders: list[DutyCycleDecoder] = field(default_factory=list)
+    estimators: list[SpeedEstimator] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.decoders = [DutyCycleDecoder() for _ in range(self.n_wheels)]
+        self.estimators = [SpeedEstimator(self.window_s) for _ in range(self.n_wheels)]
+        self._last_new = [-math.inf] * self.n_wheels
+
+    @property
+    def rejected(self) -> int:
+        return sum(d.rejected for d in self.decoders)
+
+    def angles(self) -> list[float]:
+        return [e.angle_rad for e in self.estimators]
+
+    def update(
+        self, edges: Sequence[Sequence[tuple[int, bool]]], resync: Sequence[bool], now_s: float
+    ) -> list[float | None]:
+        out: list[float | None] = []
+        for i in range(self.n_wheels):
+            if resync[i]:
+                self.decoders[i].resync()
+            samples = self.decoders[i].feed(edges[i])
+            for s in samples:
+                self.estimators[i].add(s)
+            if samples:
+                self._last_new[i] = now_s
+            if now_s - self._last_new[i] > self.max_age_s:
+                self.estimators[i].reset()
+                out.append(None)
+            else:
+                out.append(self.estimators[i].speed())
+        return out
