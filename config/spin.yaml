@@ -12,7 +12,7 @@ spin:
     feedback_lines: [17, 27]       # UNCONFIRMED wiring: Feedback 360 feedback wires on these GPIO lines
     rate_hz: 50.0                  # the Maestro's pulses are 50 Hz: faster commands change nothing
     kp: 0.6                        # tuned on the sim wheel (bench/bench_spin.py)
-    ki: 2.0
+    ki: 1.0
     ramp_radps2: 8.0               # wheel setpoint ramp; the servo itself accelerates up to ~60 rad/s^2
     lag_s: 0.15                    # servo time constant (ramp feedforward)
     stall_s: 0.8

@@ -3,7 +3,7 @@ at its speed limit, and the go/no-go check the latch opens on.
 
 The release is the one irreversible act of the launcher, so it opens only on the sequencer's
 command and only if every check passes against the committed plan: the plan is feasible (and the
-one the caller expects), the spring is held at the plan's compression (preload_state: HOLDING,
+one committed), the spring is held at the plan's compression (preload_state: HOLDING,
 within tolerance, position certain, no Tic error), the wheels hold the spin (wheel_state: holding,
 at target, feedback valid, no fault, each wheel near the plan's speed: the gyro loop moves them
 off it only by the slip it corrects), the elevation servo was commanded to the plan's angle and
@@ -135,7 +135,6 @@ def release_failures(
     elevation: ElevationView,
     latch_closed: bool,
     tol: ReleaseTolerances,
-    expected_site_id: int = 0,
 ) -> list[str]:
     """Every failed check, with numbers; empty = release."""
     bad: list[str] = []
@@ -146,8 +145,6 @@ def release_failures(
         return bad
     if not plan.feasible:
         bad.append("the committed plan is infeasible")
-    if expected_site_id and plan.site_id != expected_site_id:
-        bad.append(f"committed plan is for site {plan.site_id}, caller expects site {expected_site_id}")
     if preload is None:
         bad.append("no preload_state received")
     else:

@@ -2,20 +2,22 @@
 release latch, all positional servos on the Maestro.
 
 ROS interface (names relative to the namespace; the sequencer uses the full names):
-- service `/launcher/aim/set_elevation` (speer_msgs/srv/SetAngle): `angle_rad` = launch elevation
-  above the horizon. Refused with the reason if not finite, outside the launcher's min/max launch
+- service `/launcher/aim/set_elevation` (speer_msgs/srv/SetElevation): `elevation_rad` = launch
+  elevation above the horizon. Refused with the reason if not finite, outside the launcher's min/max launch
   angle (launcher.yaml) or outside the servo's calibration table. Returns at once with the pulse
-  commanded and `expected_settle_s` (the move at the servo's speed limit plus `settle_margin_s`);
-  `aim_state.at_target` turns true when the servo has settled there.
-- service `/launcher/aim/set_tilt` (speer_msgs/srv/SetAngle), only when `tilt_enabled`: the
-  sensor-head tilt below the horizon, same rules against its own table.
-- service `/launcher/aim/release` (speer_msgs/srv/Release): opens the latch only if every check
+  commanded, the elevation commanded and `expected_settle_s` (the move at the servo's speed limit
+  plus `settle_margin_s`); `aim_state.at_target` turns true when the servo has settled there.
+  Refused while the latch is open (no re-aiming a launcher that has released).
+- service `/launcher/aim/set_tilt` (speer_msgs/srv/SetTilt), only when `tilt_enabled`: `tilt_rad`,
+  the sensor-head boresight below the horizon, same rules against its own table.
+- service `/launcher/aim/release` (std_srvs/Trigger): opens the latch only if every check
   of speer_launcher/aim/core.py passes against the committed plan on `solution_topic` (the
   trajectory solver's latched `solution`, i.e. /launcher/solution), the latest `preload_state`
   and `wheel_state` and this node's own elevation; otherwise refused with every failed check and
-  its numbers, the latch left closed. On success the release instant (node clock, taken right
-  after the latch command is written) is returned and published on `release` (std_msgs/Header,
-  frame `launcher`); the sim backend sends EVENT_RELEASE stamped with it.
+  its numbers in `message` ("refused: ...; ..."), the latch left closed. On success the release
+  instant (node clock, taken right after the latch command is written) is published on `release`
+  (std_msgs/Header, frame `launcher`, latched) and given in `message` as "released at
+  <sec>.<nanosec 9 digits>"; the sim backend sends EVENT_RELEASE stamped with it.
 - service `/launcher/aim/close_latch` (std_srvs/Trigger): latch closed (the next bot).
 - topics `aim_state` (speer_msgs/AimState, `state_rate_hz`), `release`, `/diagnostics`.
 
@@ -36,7 +38,7 @@ from builtin_interfaces.msg import Time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from speer_msgs.msg import ActuatorEvent, AimState, LaunchSolution, PreloadState, WheelState
-from speer_msgs.srv import Release, SetAngle
+from speer_msgs.srv import SetElevation, SetTilt
 from std_msgs.msg import Header
 from std_srvs.srv import Trigger
 
@@ -157,10 +159,10 @@ class AimNode(Node):
         self.create_subscription(WheelState, p["wheel_state_topic"], self.on_wheels, 10)
         self.state_pub = self.create_publisher(AimState, "aim_state", 10)
         self.release_pub = self.create_publisher(Header, "release", latched)
-        self.create_service(SetAngle, "~/set_elevation", self.on_set_elevation)
+        self.create_service(SetElevation, "~/set_elevation", self.on_set_elevation)
         if p["tilt_enabled"]:
-            self.create_service(SetAngle, "~/set_tilt", self.on_set_tilt)
-        self.create_service(Release, "~/release", self.on_release)
+            self.create_service(SetTilt, "~/set_tilt", self.on_set_tilt)
+        self.create_service(Trigger, "~/release", self.on_release)
         self.create_service(Trigger, "~/close_latch", self.on_close_latch)
         self.create_timer(1.0 / float(p["state_rate_hz"]), self.on_state)
         self.create_timer(float(p["reconnect_period_s"]), self.on_reconnect)
@@ -206,7 +208,8 @@ class AimNode(Node):
         self.wheels = (msg, self.now_s())
 
     # --- services --------------------------------------------------------------------------
-    def _set_angle(self, servo: str, angle: float, resp: SetAngle.Response) -> SetAngle.Response:
+    def _set_angle(self, servo: str, angle: float, resp: Any) -> Any:
+        """Shared by set_elevation and set_tilt; the response's angle field is `<servo>_rad`."""
         cal = self.cal[servo]
         reason = cal.check(angle)
         if reason is None and servo == "elevation":
@@ -240,13 +243,14 @@ class AimNode(Node):
         resp.success = True
         resp.message = f"{servo} to {math.degrees(angle):.3f} deg ({pulse * 1e6:.1f} us)"
         resp.pulse_s, resp.expected_settle_s = pulse, settle
+        setattr(resp, f"{servo}_rad", angle)
         return resp
 
-    def on_set_elevation(self, req: SetAngle.Request, resp: SetAngle.Response) -> SetAngle.Response:
-        return self._set_angle("elevation", float(req.angle_rad), resp)
+    def on_set_elevation(self, req: SetElevation.Request, resp: SetElevation.Response) -> SetElevation.Response:
+        return self._set_angle("elevation", float(req.elevation_rad), resp)
 
-    def on_set_tilt(self, req: SetAngle.Request, resp: SetAngle.Response) -> SetAngle.Response:
-        return self._set_angle("tilt", float(req.angle_rad), resp)
+    def on_set_tilt(self, req: SetTilt.Request, resp: SetTilt.Response) -> SetTilt.Response:
+        return self._set_angle("tilt", float(req.tilt_rad), resp)
 
     def settled(self, servo: str, now_s: float) -> bool:
         if self.target[servo] is None or now_s < self.settle_at[servo]:
@@ -257,7 +261,7 @@ class AimNode(Node):
             self._set_fault(exc)
             return False
 
-    def release_checks(self, now_s: float, expected_site_id: int = 0) -> list[str]:
+    def release_checks(self, now_s: float) -> list[str]:
         p = self.params
         plan = None
         if self.plan is not None:
@@ -278,14 +282,14 @@ class AimNode(Node):
         elev = ElevationView(self.target["elevation"], self.settled("elevation", now_s))
         tol = ReleaseTolerances(float(p["preload_tolerance_m"]), float(p["wheel_tolerance_rel"]),
                                 float(p["elevation_tolerance_rad"]), float(p["max_state_age_s"]))
-        bad = release_failures(plan, preload, wheels, elev, self.latch_closed, tol, expected_site_id)
+        bad = release_failures(plan, preload, wheels, elev, self.latch_closed, tol)
         if self.fault:
             bad.insert(0, f"Maestro unavailable: {self.fault}")
         return bad
 
-    def on_release(self, req: Release.Request, resp: Release.Response) -> Release.Response:
+    def on_release(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:
         now = self.now_s()
-        bad = self.release_checks(now, int(req.expected_site_id))
+        bad = self.release_checks(now)
         if bad:
             self.diagnostics.health.count("refused_releases")
             self.get_logger().warning(f"release refused: {'; '.join(bad)}")
@@ -306,7 +310,8 @@ class AimNode(Node):
         self.releases += 1
         self.diagnostics.health.count("releases")
         self.get_logger().info(f"released at {stamp.nanoseconds * 1e-9:.6f} s")
-        resp.success, resp.message, resp.release_stamp = True, "released", header.stamp
+        resp.success = True
+        resp.message = f"released at {header.stamp.sec}.{header.stamp.nanosec:09d}"
         return resp
 
     def on_close_latch(self, _req: Trigger.Request, resp: Trigger.Response) -> Trigger.Response:

@@ -3,10 +3,10 @@
 ROS interface (names relative to the namespace; the sequencer uses the full names):
 - action `/launcher/spin/spin_up` (speer_msgs/action/SpinUp). Goal: `target_radps` [w0, w1] rad/s
   (wheel 0 about b_z, wheel 1 about b_y, signed as LaunchSolution.wheel_speeds_radps); with
-  `use_body_rate` the bot's gyro is calibrated at rest (wheels stopped, `calibrate_s`) and the
+  `use_bot_rate` the bot's gyro is calibrated at rest (wheels stopped, `calibrate_s`) and the
   gyro loop then holds `target_body_rate_radps` (body axes; all zero = the wheels' nominal
   transfer) within `rate_tolerance_rel` (default 0.005) and `direction_tolerance_rad` (default
-  0.2 deg); `require_body_rate` fails without the bot's rate instead of holding wheel speeds only.
+  0.2 deg); `require_bot_rate` fails without the bot's rate instead of holding wheel speeds only.
   Zero tolerance/timeout/hold/calibrate fields take the node's defaults. Success after `hold_s`
   within every tolerance; the wheels then keep spinning, held, until `stop` or a new goal (which
   retargets from the running speeds without recalibrating). Feedback: wheel speeds, setpoints,
@@ -93,7 +93,7 @@ PARAMS = (
     ParamSpec("state_rate_hz", 20.0, "wheel_state and feedback rate, Hz", min_value=1.0, max_value=100.0,
               read_only=True),
     ParamSpec("kp", 0.6, "inner PI proportional gain, (rad/s)/(rad/s)", min_value=0.0, max_value=10.0, read_only=True),
-    ParamSpec("ki", 2.0, "inner PI integral gain, 1/s", min_value=0.0, max_value=50.0, read_only=True),
+    ParamSpec("ki", 1.0, "inner PI integral gain, 1/s", min_value=0.0, max_value=50.0, read_only=True),
     ParamSpec("ramp_radps2", 8.0, "wheel setpoint ramp, rad/s^2", min_value=0.1, max_value=60.0, read_only=True),
     ParamSpec("lag_s", 0.15, "servo time constant for the ramp feedforward, s", min_value=0.0, max_value=1.0,
               read_only=True),
@@ -115,7 +115,7 @@ PARAMS = (
               check=_two),
     ParamSpec("sim_feedback_lost_wheel", -1, "sim: this wheel's feedback wire cut (-1: none)", min_value=-1,
               max_value=1),
-    ParamSpec("sim_feedback_jitter_s", 2e-6, "sim: edge timestamp jitter, s", min_value=0.0, max_value=1e-4,
+    ParamSpec("sim_feedback_jitter_s", 5e-6, "sim: edge timestamp jitter, s", min_value=0.0, max_value=1e-4,
               read_only=True),
     ParamSpec("sim_seed", 0, "sim: seed of the feedback jitter", min_value=0, max_value=2**31 - 1, read_only=True),
 )
@@ -138,7 +138,7 @@ class SpinNode(Node):
         self.core = SpinCore(
             self.geom,
             SpinConfig(pi=pi, stall_s=float(p["stall_s"]), gyro_timeout_s=float(p["gyro_timeout_s"])),
-            outer_factory=outer_loop_factory(),
+            loop_factory=gyro_loop_factory(),
         )
         self.reader = WheelSpeedReader()
         self.directions = [int(d) for d in p["wheel_directions"]]
@@ -227,8 +227,8 @@ class SpinNode(Node):
             tolerance_radps=req.tolerance_radps or float(p["default_tolerance_radps"]),
             timeout_s=req.timeout_s or float(p["default_timeout_s"]),
             hold_s=req.hold_s or float(p["default_hold_s"]),
-            use_gyro=bool(req.use_body_rate),
-            require_gyro=bool(req.require_body_rate),
+            use_gyro=bool(req.use_bot_rate),
+            require_gyro=bool(req.require_bot_rate),
             target_body_rate=None if body == (0.0, 0.0, 0.0) else body,
             rate_tolerance_rel=req.rate_tolerance_rel or 0.005,
             direction_tolerance_rad=req.direction_tolerance_rad or math.radians(0.2),
@@ -390,7 +390,7 @@ class SpinNode(Node):
         super().destroy_node()
 
 
-def outer_loop_factory() -> Any:
+def gyro_loop_factory() -> Any:
     """The gyro outer loop (speer_launcher/control/spin_loop.py) bound to this node's core."""
     return None
 

@@ -54,7 +54,7 @@ class SimWheelPlant:
         self,
         max_speed_radps: Sequence[float],
         gain: Sequence[float],
-        jitter_s: float = 2e-6,
+        jitter_s: float = 5e-6,
         seed: int = 0,
         lost_feedback_wheel: int = -1,
     ) -> None:

@@ -10,6 +10,10 @@ over `calibrate_s` is its residual bias, refused if the bot is not at rest) -> S
 per wheel on ramped setpoints; once both wheels are near speed the outer loop moves the wheel
 setpoints until the bias-corrected body rate matches the target in magnitude and direction) ->
 HOLDING (the goal succeeded after `hold_s` within every tolerance; control goes on until stop).
+The outer loop itself is the closed-loop issue's core (speer_launcher/control/spin_loop.py, behind
+the GyroLoop protocol, adapter in gyro_loop.py): it gets the rest samples for the bias, starts
+once the inner loops hold the starting setpoints, and is fed only samples measured while the
+wheels sit on its current setpoints (the ramp and each correction's transient are withheld).
 Any failure (a wheel that cannot reach speed, feedback lost, the bot's rate lost when required,
 the timeout) ends in IDLE with the wheels commanded to stop and an Outcome naming the reason and
 the measured speeds.
@@ -126,14 +130,28 @@ def angle_between(a: Sequence[float], b: Sequence[float]) -> float:
     return math.atan2(norm3(cx) / (na * nb), c)
 
 
-class OuterLoop(Protocol):
-    """The gyro loop: moves the two wheel setpoints until the body rate matches the target."""
+GyroSample = tuple[float, Vec3]  # (arrival time on the node clock s, body rate rad/s as received)
 
-    def reset(self, target_body_rate: Vec3, setpoints_radps: tuple[float, float]) -> None: ...
 
-    def update(
-        self, dt_s: float, measured_body_rate: Vec3, wheel_speeds_radps: tuple[float, float]
-    ) -> tuple[float, float]: ...
+class GyroLoop(Protocol):
+    """The outer loop on the bot's gyro (the closed-loop issue's core, adapted in gyro_loop.py):
+    bias from rest samples, then moves the two wheel setpoints until the body rate matches."""
+
+    def calibrate(self, samples: Sequence[GyroSample]) -> tuple[Vec3 | None, str]:
+        """(bias, "") from rest samples, or (None, reason)."""
+        ...
+
+    def start(self, now_s: float) -> None:
+        """The wheels are at the starting setpoints now."""
+        ...
+
+    def update(self, samples: Sequence[GyroSample], now_s: float) -> tuple[tuple[float, float], bool, str]:
+        """New samples (measured with the wheels settled on the current setpoints) -> (wheel
+        setpoints, failed, reason)."""
+        ...
+
+
+GyroLoopFactory = Callable[["SpinGeometry", "SpinGoal", Vec3], GyroLoop]
 
 
 @dataclass(frozen=True)
@@ -141,12 +159,11 @@ class SpinConfig:
     pi: WheelPIConfig = field(default_factory=WheelPIConfig)
     stall_s: float = 0.8  # command saturated and speed short of the setpoint this long: cannot reach
     rest_speed_radps: float = 0.3  # wheels "stopped" for the calibration
-    rest_rate_std_radps: float = 0.01  # gyro spread above this during calibration: bot not at rest
     max_bias_radps: float = 0.2  # a residual bias larger than this is a fault, not a bias
     gyro_timeout_s: float = 0.5  # no sample for this long: the bot's rate is lost
     rate_window_s: float = 0.3  # body rate = mean of the bias-corrected samples over this window
-    close_margin: float = 5.0  # the outer loop starts once wheels are within this x tolerance
     feedback_timeout_s: float = 0.25  # a wheel without a valid speed this long: feedback lost
+    speed_filter_s: float = 0.2  # low-pass of the measured speeds that tolerances are judged on
 
 
 @dataclass
@@ -167,10 +184,11 @@ class Outcome:
 class SpinCore:
     geom: SpinGeometry
     config: SpinConfig = field(default_factory=SpinConfig)
-    outer_factory: Callable[[SpinGeometry], OuterLoop] | None = None
+    loop_factory: GyroLoopFactory | None = None
     phase: Phase = Phase.IDLE
     goal: SpinGoal | None = None
-    speeds: list[float | None] = field(default_factory=lambda: [None, None])
+    speeds: list[float | None] = field(default_factory=lambda: [None, None])  # low-passed
+    raw_speeds: list[float | None] = field(default_factory=lambda: [None, None])  # as estimated
     bias: Vec3 = (0.0, 0.0, 0.0)
     body_rate: Vec3 | None = None
     rate_error_rel: float = math.nan
@@ -183,9 +201,10 @@ class SpinCore:
         self.pis = [WheelPI(self.config.pi), WheelPI(self.config.pi)]
         self.setpoints = [0.0, 0.0]
         self._gyro: deque[tuple[float, Vec3]] = deque()
-        self._calib: list[Vec3] = []
+        self._calib: list[GyroSample] = []
         self._last_gyro_t: float | None = None
-        self._outer: OuterLoop | None = None
+        self._loop: GyroLoop | None = None
+        self._new: list[GyroSample] = []  # arrived since the last tick
         self._closing = False
         self._t_start = self._t_phase = self._t_last = 0.0
         self._hold_since: float | None = None
@@ -200,7 +219,9 @@ class SpinCore:
             return
         self._last_gyro_t = t_s
         if self.phase == Phase.CALIBRATING:
-            self._calib.append(rate)
+            self._calib.append((t_s, rate))
+        if self._closing:
+            self._new.append((t_s, rate))
         b = self.bias
         self._gyro.append((t_s, (rate[0] - b[0], rate[1] - b[1], rate[2] - b[2])))
         while self._gyro and self._gyro[0][0] < t_s - self.config.rate_window_s:
@@ -251,15 +272,8 @@ class SpinCore:
             elif pi.target_radps == 0.0 and pi.ref_radps == 0.0:
                 pi.reset(self.speeds[i] or 0.0)
         w = self.goal.target_radps
-        if self.gyro_used:
-            target = self.target_body_rate()
-            w = self.geom.wheels_for(target) if self.goal.target_body_rate is not None else w
-            if self.outer_factory is None:
-                self.gyro_used = False
-                self._note = "no outer loop configured: wheel speeds only"
-            else:
-                self._outer = self.outer_factory(self.geom)
-                self._outer.reset(target, (float(w[0]), float(w[1])))
+        if self.gyro_used and self.goal.target_body_rate is not None:
+            w = self.geom.wheels_for(self.goal.target_body_rate)
         self.setpoints = [float(w[0]), float(w[1])]
 
     def target_body_rate(self) -> Vec3:
@@ -276,7 +290,7 @@ class SpinCore:
             pi.set_target(0.0)
             pi.reset(0.0)
         self.commands = (0.0, 0.0)
-        self._outer = None
+        self._loop = None
         self._closing = False
         self.at_target = False
 
@@ -308,7 +322,11 @@ class SpinCore:
         returns an Outcome when the running goal ends (succeeds or fails)."""
         dt = max(now_s - self._t_last, 0.0)
         self._t_last = now_s
-        self.speeds = [speeds[0], speeds[1]]
+        self.raw_speeds = [speeds[0], speeds[1]]
+        a = dt / (self.config.speed_filter_s + dt) if dt > 0 else 0.0
+        for i, s in enumerate(speeds):
+            old = self.speeds[i]
+            self.speeds[i] = None if s is None else (s if old is None else old + a * (s - old))
         if self.phase == Phase.IDLE:
             return None
         goal = self.goal
@@ -353,29 +371,32 @@ class SpinCore:
         if now_s - self._t_phase < self.goal.calibrate_s:
             return None
         n = len(self._calib)
-        if n < 5:
+        if n < 5 or self.loop_factory is None:
             if now_s - self._t_phase < self.goal.calibrate_s + c.gyro_timeout_s:
                 return None
+            why = (
+                "no gyro loop configured"
+                if self.loop_factory is None
+                else f"no bot rate on /bot/imu for the gyro calibration ({n} samples in {now_s - self._t_phase:.2f} s)"
+            )
             if self.goal.require_gyro:
-                return self._fail(
-                    f"no bot rate on /bot/imu for the gyro calibration ({n} samples in "
-                    f"{now_s - self._t_phase:.2f} s)",
-                    now_s,
-                )
+                return self._fail(why, now_s)
             self.gyro_used = False
-            self._note = f"no bot rate on /bot/imu ({n} samples): held wheel speeds only"
+            self._note = f"{why}: held wheel speeds only"
             self._begin_spin(now_s)
             return None
-        mean = tuple(sum(r[k] for r in self._calib) / n for k in range(3))
-        std = tuple(math.sqrt(sum((r[k] - mean[k]) ** 2 for r in self._calib) / n) for k in range(3))
-        if max(std) > c.rest_rate_std_radps or norm3(mean) > c.max_bias_radps:
+        mean = tuple(sum(r[k] for _, r in self._calib) / n for k in range(3))
+        if norm3(mean) > c.max_bias_radps:
             return self._fail(
-                f"gyro calibration: bot not at rest (mean {[round(m, 4) for m in mean]} rad/s, "
-                f"spread {[round(s, 4) for s in std]} rad/s; limits {c.max_bias_radps} and "
-                f"{c.rest_rate_std_radps} rad/s)",
+                f"gyro calibration: the bot reads {[round(m, 4) for m in mean]} rad/s at rest, more than the "
+                f"{c.max_bias_radps} rad/s a residual bias can be (moving, or a gyro fault)",
                 now_s,
             )
-        self.bias = (mean[0], mean[1], mean[2])
+        self._loop = self.loop_factory(self.geom, self.goal, self.target_body_rate())
+        bias, reason = self._loop.calibrate(self._calib)
+        if bias is None:
+            return self._fail(f"gyro calibration: {reason}", now_s)
+        self.bias = bias
         self._gyro.clear()
         self._begin_spin(now_s)
         return None
@@ -383,7 +404,8 @@ class SpinCore:
     def _control(self, now_s: float, dt: float) -> Outcome | None:
         goal = self.goal
         c = self.config
-        meas = [s or 0.0 for s in self.speeds]
+        meas = [s or 0.0 for s in self.speeds]  # filtered: what the tolerances judge
+        raw = [s if s is not None else m for s, m in zip(self.raw_speeds, meas, strict=True)]
         tol = goal.tolerance_radps if goal is not None else 0.1
         if self.gyro_used:
             self.body_rate = self._mean_rate()
@@ -400,17 +422,24 @@ class SpinCore:
             tn = norm3(target)
             self.rate_error_rel = (norm3(self.body_rate) - tn) / tn
             self.direction_error_rad = angle_between(self.body_rate, target)
-            near = all(abs(m - s) <= c.close_margin * tol for m, s in zip(meas, self.setpoints, strict=True))
-            if near and all(pi.ramp_done for pi in self.pis):
-                self._closing = True
-            if self._closing and self._outer is not None:
-                sp = self._outer.update(dt, self.body_rate, (meas[0], meas[1]))
+            settled = all(pi.ramp_done for pi in self.pis) and all(
+                abs(m - s) <= tol for m, s in zip(meas, self.setpoints, strict=True)
+            )
+            if self._loop is not None and not self._closing and settled:
+                self._closing = True  # the wheels are at the starting setpoints: the loop starts
+                self._loop.start(now_s)
+            elif self._loop is not None and self._closing:
+                # only samples measured with the wheels settled on the current setpoints count
+                sp, failed, reason = self._loop.update(self._new if settled else [], now_s)
+                if failed and goal is not None and self.phase == Phase.SPINNING:
+                    return self._fail(f"gyro loop: {reason}; wheels stopped", now_s)
                 lim = self.geom.max_wheel_radps
                 self.setpoints = [min(max(float(x), -lim), lim) for x in sp]
+        self._new = []
         cmds = []
         for i, pi in enumerate(self.pis):
             pi.set_target(self.setpoints[i])
-            cmds.append(pi.update(meas[i], dt))
+            cmds.append(pi.update(raw[i], dt))
             short = abs(pi.ref_radps - meas[i]) > tol
             self._stall[i] = self._stall[i] + dt if (pi.saturated and short) else 0.0
         self.commands = (cmds[0], cmds[1])

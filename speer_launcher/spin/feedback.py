@@ -13,7 +13,7 @@ from speer_launcher.drivers.feedback360.decode import DutyCycleDecoder, SpeedEst
 @dataclass
 class WheelSpeedReader:
     n_wheels: int = 2
-    window_s: float = 0.1
+    window_s: float = 0.2
     max_age_s: float = 0.1
     decoders: list[DutyCycleDecoder] = field(default_factory=list)
     estimators: list[SpeedEstimator] = field(default_factory=list)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 @dataclass(frozen=True)
 class WheelPIConfig:
     kp: float = 0.6  # (rad/s command) per (rad/s error); tuned on the sim wheel (bench_spin)
-    ki: float = 2.0  # 1/s
+    ki: float = 1.0  # 1/s
     ramp_radps2: float = 8.0  # setpoint slew, rad/s^2 (bot no-slip limit, see the node docstring)
     max_command_radps: float = 14.66  # full pulse = the servo's 140 RPM no-load speed
     integral_limit_radps: float = 4.0  # the integral's share of the command, rad/s

@@ -87,7 +87,7 @@ class SpeedEstimator:
     Consecutive samples more than half a turn apart cannot be told from the wrap: at 910 Hz
     that is beyond 2800 rad/s, far past any servo."""
 
-    window_s: float = 0.1
+    window_s: float = 0.2
     min_samples: int = 8
     samples: deque[tuple[float, float]] = field(default_factory=deque)
     _unwrapped: float = 0.0
