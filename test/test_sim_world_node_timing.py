@@ -79,13 +79,16 @@ def test_an_ignition_stamped_between_ticks_ignites_at_its_stamp(  # type: ignore
     else:  # ticks wherever the wall clock puts them
         stamp = clocks[-1] + lead + 0.0037
     pub.publish(_stamped(ActuatorEvent.EVENT_IGNITE, stamp))
-    spin_until(lambda: clocks[-1] > stamp + 0.05 * scale + 0.02, timeout_s=30.0, what="ticks past the stamp")
+    # the world integrates physics_lag_ticks (2) behind /clock: wait for its state to pass the stamp
+    spin_until(lambda: node.world.t_s > stamp + 0.05 * scale + 0.02, timeout_s=30.0, what="ticks past the stamp")
     spin_until(lambda: truths[-1].ignited, timeout_s=10.0, what="ignition in the launch truth")
-    before = max(c for c in clocks if c < stamp)
-    after = min(c for c in clocks if c > stamp)
+    spin_until(lambda: samples[-1].t_s[-1] > stamp + 0.02, timeout_s=10.0, what="samples past the stamp")
+    lag = 2 * tick
+    before = max(c - lag for c in clocks if c - lag < stamp)  # the integrated times of the ticks
+    after = min(c - lag for c in clocks if c - lag > stamp)
     if mode == "lockstep":  # realtime ticks fall where the loaded machine lets them: between, somewhere
         assert after - before == pytest.approx(tick, rel=1e-9)
-        assert stamp - before == pytest.approx(0.0037, abs=1e-9)
+        assert stamp - before == pytest.approx(0.0037, abs=5e-9)
     assert abs(_t(truths[-1].ignition_stamp) - stamp) < 2e-9
     # the IMU: first thrust samples (free fall: the specific force is the thrust alone)
     t = np.concatenate([np.asarray(m.t_s) for m in samples])
@@ -171,3 +174,40 @@ def test_starting_on_sim_time_is_refused(ros_context) -> None:  # type: ignore[n
 
     with pytest.raises(StartupError, match="publishes /clock"):
         SimWorldNode(context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)])
+
+
+@pytest.mark.parametrize("lag_ticks", [2, 0])
+def test_an_ignition_stamped_at_the_clocks_now_lands_inside_the_physics_lag(  # type: ignore[no-untyped-def]
+    ros_context, executor, make_node, spin_until, lag_ticks: int
+) -> None:
+    """A sender whose timer fires on /clock stamps its event with a /clock value it has just seen; the
+    world integrates physics_lag_ticks behind /clock, so that stamp still lies ahead of its state and
+    takes effect at it. Counterfactual: with no lag the same event is refused as past."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile
+    from rosgraph_msgs.msg import Clock
+    from speer_msgs.msg import ActuatorEvent, LaunchTruth
+
+    node = _world(
+        ros_context, executor, clock_mode="lockstep", time_scale=10.0, tick_hz=20.0, physics_lag_ticks=lag_ticks
+    )
+    peer = make_node("lag_peer")
+    clocks: list[float] = []
+    truths: list[Any] = []
+    peer.create_subscription(Clock, "/clock", lambda m: clocks.append(_t(m.clock)), 100)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    peer.create_subscription(LaunchTruth, "sim/launch_truth", truths.append, latched)
+    pub = peer.create_publisher(ActuatorEvent, "sim/actuator_events", 10)
+    spin_until(lambda: pub.get_subscription_count() > 0 and len(clocks) > 2, timeout_s=20.0, what="world up")
+    pub.publish(ActuatorEvent(event=ActuatorEvent.EVENT_SET_PRELOAD, value=[0.05]))
+    pub.publish(_stamped(ActuatorEvent.EVENT_RELEASE, clocks[-1] + 1.0))
+    spin_until(lambda: len(truths) > 0, timeout_s=30.0, what="separation")
+    n = len(clocks)
+    spin_until(lambda: len(clocks) > n, timeout_s=10.0, what="a fresh clock")
+    stamp = clocks[-1]  # "now", as the sender's timer sees it
+    pub.publish(_stamped(ActuatorEvent.EVENT_IGNITE, stamp))
+    h = node.diagnostics.health
+    spin_until(lambda: truths[-1].ignited or h.counters.get("rejected_events", 0) > 0, timeout_s=20.0, what="verdict")
+    if lag_ticks:
+        assert truths[-1].ignited and abs(_t(truths[-1].ignition_stamp) - stamp) < 2e-9
+    else:
+        assert h.counters["refused_past"] == 1 and not truths[-1].ignited

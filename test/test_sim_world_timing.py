@@ -156,3 +156,22 @@ def test_the_flight_is_stepped_incrementally(nominal) -> None:  # type: ignore[n
         assert rec is not None and rec.touchdown_v is not None
         ends.append(rec.touchdown_v)
     np.testing.assert_allclose(ends[0], ends[1], atol=1e-6)
+
+
+def test_preload_events_follow_the_stepper_and_the_release_takes_the_last(nominal) -> None:  # type: ignore[no-untyped-def]
+    """The preload node reports the compression again and again as the stepper moves (any stamp);
+    the stroke uses the compression at the latch, and detensioning after it changes no flight."""
+    sc, plan = nominal
+    w = _load(sc, plan)
+    for i, x in enumerate(np.linspace(0.0, 0.05, 26)):
+        w.submit("preload", (float(x),), 1e9 if i % 2 else None, now_s=w.t_s)  # wall-clock stamps too
+        w.advance(w.t_s + 0.02)
+    assert w.compression_m == 0.05
+    w.release(w.t_s + 0.01)
+    assert w.record is not None and w.record.compression_m == 0.05
+    v_exit = w.record.exit_velocity_launch_mps.copy()
+    for x in np.linspace(0.05, 0.0, 11):
+        w.submit("preload", (float(x),), None, now_s=w.t_s)
+        w.advance(w.t_s + 0.02)
+    np.testing.assert_array_equal(w.record.exit_velocity_launch_mps, v_exit)
+    assert w.bot().phase == "flying" and w.compression_m == 0.0

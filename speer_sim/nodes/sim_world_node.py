@@ -15,31 +15,37 @@ ROS interface (names relative to the node's namespace unless absolute; SI units,
   stamp comes (`in_tube`: ignition before separation, `not_launched`, `released`: a second release
   before EVENT_RESET, `ignition_refused`). Wheel speeds between the servo limit and twice it
   saturate at the limit (`count/saturated_wheel_commands`).
-- Publishes `/clock` (rosgraph_msgs/Clock) every tick, then the truth at the integrated time (the
-  /clock value): `sim/bot_pose` (geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist`
+- Publishes `/clock` (rosgraph_msgs/Clock) every tick, then the truth at the integrated time, which
+  runs `physics_lag_ticks` nominal ticks (default 2) behind /clock and stamps the truth messages:
+  `sim/bot_pose` (geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist`
   (geometry_msgs/TwistStamped: linear in the terrain frame, angular in body axes), `sim/bot_phase`
   (std_msgs/String: loaded, flying, landed), `sim/imu_truth` (sensor_msgs/Imu, body frame "bot", no
-  noise), `sim/range_truth` (sensor_msgs/Range along the launcher boresight),
-  `sim/imu_samples` (speer_msgs/ImuSamples: every true IMU sample t = k / imu_odr_hz passed in the
-  tick, body frame "bot", noise-free; for the bot's sim IMU backend, which adds the LSM6DSOX model of
+  noise), `sim/range_truth` (sensor_msgs/Range along the launcher boresight), `sim/imu_samples`
+  (speer_msgs/ImuSamples: every true IMU sample t = k / imu_odr_hz passed in the tick, body frame
+  "bot", noise-free; for the bot's sim IMU backend, which adds the LSM6DSOX model of
   speer_sim/sensors/imu_model.py; in the wheels (spin with slip), in the stroke, in flight, landed),
   `sim/launch_truth` (speer_msgs/LaunchTruth, latched: transient local, depth 1; release and
   separation stamps, exit velocity in the launch frame, body rate at separation; re-published with
   the ignition and with the touchdown filled in).
 - Serves `sim/ray_cast` (speer_msgs/RayCast: any ray into the terrain, terrain frame).
-- Parameters: `scenario`, `seed`, `noise`, `imu_odr_hz`, `clock_mode`, `use_sim_time` read-only;
+- Parameters: `scenario`, `seed`, `noise`, `imu_odr_hz`, `clock_mode`, `physics_lag_ticks`,
+  `use_sim_time` read-only;
   `tick_hz` (the timer is rebuilt on set), `time_scale`, `max_event_age_s`, `max_event_lead_s`
   settable, each checked against its range on set (a refused set is counted as
   `count/refused_parameter_sets`; the world keeps running).
 
-Clock (`clock_mode`): `realtime` (default) advances sim time each tick by the wall time elapsed since
-the last tick (monotonic) times `time_scale`, so a late tick catches up instead of slowing the sim;
-`lockstep` advances exactly `time_scale / tick_hz` per tick whatever the wall clock does
+Clock (`clock_mode`): `realtime` (default) advances sim time each tick by the wall time elapsed
+since the last tick (monotonic) times `time_scale`, so a late tick catches up instead of slowing the
+sim; `lockstep` advances exactly `time_scale / tick_hz` per tick whatever the wall clock does
 (deterministic, for tests and benchmarks; sim time then runs slower than time_scale if ticks are
-late). `now` for the stamp checks is the last tick's sim time plus, in realtime, the elapsed wall time
-times time_scale. The node publishes /clock, so it refuses to start with `use_sim_time:=true` (it
-would wait for its own clock). The flight is stepped incrementally (world.py): no callback
-re-integrates it, so a tick costs one tick's worth of integration (bench/bench_sim_world.py).
+late). `now` for the stamp checks is the last tick's sim time plus, in realtime, the elapsed wall
+time times time_scale. The world integrates `physics_lag_ticks` x time_scale / tick_hz behind
+/clock: a sender whose timer fires on /clock (up to a tick late) and stamps its ignition with that
+/clock time still stamps ahead of the integrated state, so the event lands at its stamp instead of
+being refused as past (0 ticks: the world at /clock itself, and such events are refused). The node
+publishes /clock, so it refuses to start with `use_sim_time:=true` (it would wait for its own
+clock). The flight is stepped incrementally (world.py): no callback re-integrates it, so a tick
+costs one tick's worth of integration (bench/bench_sim_world.py).
 
 Frames: "terrain" is the scenario's frame (origin at the tube exit, z up; terrain, target and ray
 casts), the launch frame of the plan rotated by the launcher's azimuth about z. The loading attitude
@@ -90,7 +96,7 @@ PARAMS = (
     ),
     ParamSpec(
         "max_event_age_s",
-        0.5,
+        5.0,
         "events stamped more than this behind now are refused (sim s)",
         min_value=0.0,
         max_value=60.0,
@@ -101,6 +107,15 @@ PARAMS = (
         "events stamped more than this ahead of now are refused (sim s)",
         min_value=0.0,
         max_value=3600.0,
+    ),
+    ParamSpec(
+        "physics_lag_ticks",
+        2,
+        "the world integrates this many nominal ticks behind /clock, so an event stamped at /clock's now "
+        "(a sender's timer fires a tick late at most) still lies ahead of the integrated state",
+        min_value=0,
+        max_value=100,
+        read_only=True,
     ),
     ParamSpec(
         "imu_odr_hz", 1660.0, "sample rate of sim/imu_samples (Hz)", min_value=12.5, max_value=6660.0, read_only=True
@@ -209,6 +224,12 @@ class SimWorldNode(Node):
         if names & {"max_event_age_s", "max_event_lead_s"}:
             self.world.policy = self._policy()
 
+    def _lag_s(self) -> float:
+        """How far the integrated world runs behind /clock (sim s): physics_lag_ticks nominal ticks."""
+        return (
+            float(self.params["physics_lag_ticks"]) * float(self.params["time_scale"]) / float(self.params["tick_hz"])
+        )
+
     # --- events -------------------------------------------------------------------------------------
     def now_s(self) -> float:
         """The present sim time: the last tick's, plus the wall time since it in realtime mode."""
@@ -275,7 +296,8 @@ class SimWorldNode(Node):
         else:
             target = self.sim_time_s + (t0 - self._last_wall) * scale
         self._last_wall = t0
-        for ev in self.world.advance(target):
+        lagged = target - self._lag_s()
+        for ev in self.world.advance(max(lagged, self.world.t_s)):
             if ev.error is not None:
                 self._refused(ev.kind, ev.error)
         self._count_saturation()
@@ -288,9 +310,10 @@ class SimWorldNode(Node):
         c = clock_t()
         c.clock = _stamp(self.sim_time_s)
         self.clock_pub.publish(c)
+        truth_stamp = _stamp(self.world.t_s)  # the integrated time: physics_lag_ticks behind /clock
         b = self.world.bot()
         ps = pose_t()
-        ps.header.stamp = c.clock
+        ps.header.stamp = truth_stamp
         ps.header.frame_id = TERRAIN_FRAME
         ps.pose.position.x, ps.pose.position.y, ps.pose.position.z = (float(x) for x in b.p)
         q = ps.pose.orientation
@@ -304,13 +327,13 @@ class SimWorldNode(Node):
         self.phase_pub.publish(string_t(data=b.phase))
         f, w = self.world.imu()
         im = imu_t()
-        im.header.stamp = c.clock
+        im.header.stamp = truth_stamp
         im.header.frame_id = "bot"
         im.linear_acceleration.x, im.linear_acceleration.y, im.linear_acceleration.z = (float(x) for x in f)
         im.angular_velocity.x, im.angular_velocity.y, im.angular_velocity.z = (float(x) for x in w)
         self.imu_pub.publish(im)
         r = range_t()
-        r.header.stamp = c.clock
+        r.header.stamp = truth_stamp
         r.header.frame_id = "rangefinder"
         r.radiation_type = range_t.INFRARED
         r.min_range, r.max_range = 0.2, 120.0
