@@ -180,9 +180,9 @@ def test_starting_on_sim_time_is_refused(ros_context) -> None:  # type: ignore[n
 def test_an_ignition_stamped_at_the_clocks_now_lands_inside_the_physics_lag(  # type: ignore[no-untyped-def]
     ros_context, executor, make_node, spin_until, lag_ticks: int
 ) -> None:
-    """A sender whose timer fires on /clock stamps its event with a /clock value it has just seen; the
-    world integrates physics_lag_ticks behind /clock, so that stamp still lies ahead of its state and
-    takes effect at it. Counterfactual: with no lag the same event is refused as past."""
+    """A sender's timer fires on the /clock that passed its due time, so its stamp lies up to a tick
+    behind the clock; the world integrates physics_lag_ticks behind /clock, so that stamp still lies
+    ahead of its state and takes effect at it. Counterfactual: with no lag it is refused as past."""
     from rclpy.qos import DurabilityPolicy, QoSProfile
     from rosgraph_msgs.msg import Clock
     from speer_msgs.msg import ActuatorEvent, LaunchTruth
@@ -203,7 +203,8 @@ def test_an_ignition_stamped_at_the_clocks_now_lands_inside_the_physics_lag(  # 
     spin_until(lambda: len(truths) > 0, timeout_s=30.0, what="separation")
     n = len(clocks)
     spin_until(lambda: len(clocks) > n, timeout_s=10.0, what="a fresh clock")
-    stamp = clocks[-1]  # "now", as the sender's timer sees it
+    # a timer due within the last tick fires on the clock that passed it, its stamp behind that clock
+    stamp = 0.5 * (clocks[-2] + clocks[-1])
     pub.publish(_stamped(ActuatorEvent.EVENT_IGNITE, stamp))
     h = node.diagnostics.health
     spin_until(lambda: truths[-1].ignited or h.counters.get("rejected_events", 0) > 0, timeout_s=20.0, what="verdict")
