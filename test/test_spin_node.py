@@ -125,3 +125,63 @@ def test_weak_wheel_fails_with_the_measured_speed_and_cancel_stops(
     assert c.result(h).status == GoalStatus.STATUS_CANCELED
     spin_until(lambda: max(map(abs, c.wheel_events[-1])) < 0.05, 5.0, "wheels stopped after cancel")
     assert node.core.phase.value == "idle"
+
+
+def test_gyro_loop_holds_the_plans_body_rate_on_the_worlds_slipping_bot(
+    ros_context: Any, executor: Any, make_node: Any, spin_until: Any
+) -> None:
+    """The world spins its bot with its own wheel slips; a stand-in for the bot and the link relays
+    the world's true gyro with a residual bias and noise on /bot/imu. The spin node calibrates the
+    bias at rest, spins up and closes on that rate; the world's TRUE body rate must then match the
+    plan's within 0.5 % and 0.2 deg, which the plan's own wheel speeds would not give."""
+    import numpy as np
+    from action_msgs.msg import GoalStatus
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import Imu
+    from speer_msgs.msg import ImuSamples
+
+    from speer_launcher.spin.core import angle_between, norm3
+    from speer_sim.nodes.sim_world_node import SimWorldNode
+
+    world = SimWorldNode(context=ros_context, parameter_overrides=[Parameter("seed", value=4)])
+    executor.add_node(world)
+    make_spin(ros_context, executor)
+    peer = make_node("bot_and_link_standin")
+    rng = np.random.default_rng(11)
+    bias = np.array([0.004, -0.006, 0.005])  # rad/s left after the bot's own correction
+    imu_pub = peer.create_publisher(Imu, "/bot/imu", 50)
+    truth: list[tuple[float, np.ndarray]] = []
+
+    def on_samples(m: Any) -> None:
+        if not len(m.gx):
+            return
+        true = np.array([np.mean(m.gx), np.mean(m.gy), np.mean(m.gz)])
+        truth.append((m.t_s[-1], true))
+        g = true + bias + rng.normal(0.0, 0.002, 3)
+        imu = Imu()
+        imu.header.frame_id = "bot"
+        imu.angular_velocity.x, imu.angular_velocity.y, imu.angular_velocity.z = (float(x) for x in g)
+        imu_pub.publish(imu)
+
+    peer.create_subscription(ImuSamples, "/sim/imu_samples", on_samples, 50)
+    c = Client(peer, spin_until)
+    spin_until(lambda: len(truth) > 20, 20.0, "the world's IMU samples")
+
+    plan_wheels = (10.0, 5.0)
+    k = 0.01325 / 0.04
+    target = np.array([0.0, k * plan_wheels[1], k * plan_wheels[0]])
+    res = c.result(c.send(target_radps=list(plan_wheels), use_bot_rate=True, require_bot_rate=True,
+                          hold_s=1.0, timeout_s=40.0), timeout_s=60.0)
+    r = res.result
+    assert res.status == GoalStatus.STATUS_SUCCEEDED, r.message
+    assert r.body_rate_used
+    # the bias it calibrated at rest is the relayed one (noise 0.002 rad/s over ~100 samples)
+    assert np.allclose([r.gyro_bias_radps.x, r.gyro_bias_radps.y, r.gyro_bias_radps.z], bias, atol=0.0015)
+    t_end = truth[-1][0]
+    held = np.mean([g for t, g in truth if t > t_end - 0.5], axis=0)  # the world's truth, no bias, no noise
+    assert abs(norm3(held) / norm3(target) - 1.0) < 0.005, (held, target)
+    assert math.degrees(angle_between(held, target)) < 0.2, (held, target)
+    # the slips were real: the plan's wheel speeds alone would have missed by more than the tolerance
+    moved = [abs(sp / w - 1.0) for sp, w in zip(r.setpoint_radps, plan_wheels, strict=True)]
+    assert max(moved) > 0.005, moved
+    assert c.call_stop().success

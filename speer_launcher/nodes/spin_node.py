@@ -57,6 +57,7 @@ from speer_common.plan import InputError
 from speer_launcher.spin.backends import DRIVES, FEEDBACKS, SimWheelPlant, WheelDrive, WheelFeedback
 from speer_launcher.spin.core import Outcome, Phase, SpinConfig, SpinCore, SpinGeometry, SpinGoal, check_goal
 from speer_launcher.spin.feedback import WheelSpeedReader
+from speer_launcher.spin.gyro_loop import closed_loop_factory
 from speer_launcher.spin.servo_map import CENTER_S, pulse_for_speed
 from speer_launcher.spin.wheel_pi import WheelPIConfig
 
@@ -138,7 +139,7 @@ class SpinNode(Node):
         self.core = SpinCore(
             self.geom,
             SpinConfig(pi=pi, stall_s=float(p["stall_s"]), gyro_timeout_s=float(p["gyro_timeout_s"])),
-            loop_factory=gyro_loop_factory(),
+            loop_factory=closed_loop_factory,
         )
         self.reader = WheelSpeedReader()
         self.directions = [int(d) for d in p["wheel_directions"]]
@@ -388,11 +389,6 @@ class SpinNode(Node):
         self.drive.close()
         self.feedback.close()
         super().destroy_node()
-
-
-def gyro_loop_factory() -> Any:
-    """The gyro outer loop (speer_launcher/control/spin_loop.py) bound to this node's core."""
-    return None
 
 
 def feedback_msg(c: SpinCore) -> SpinUp.Feedback:

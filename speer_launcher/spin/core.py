@@ -151,7 +151,8 @@ class GyroLoop(Protocol):
         ...
 
 
-GyroLoopFactory = Callable[["SpinGeometry", "SpinGoal", Vec3], GyroLoop]
+# (geometry, goal, target body rate, starting wheel setpoints) -> the loop for one goal
+GyroLoopFactory = Callable[["SpinGeometry", "SpinGoal", Vec3, tuple[float, float]], GyroLoop]
 
 
 @dataclass(frozen=True)
@@ -271,10 +272,16 @@ class SpinCore:
                 pi.reset(0.0)
             elif pi.target_radps == 0.0 and pi.ref_radps == 0.0:
                 pi.reset(self.speeds[i] or 0.0)
+        w = self._start_setpoints()
+        self.setpoints = [w[0], w[1]]
+
+    def _start_setpoints(self) -> tuple[float, float]:
+        """The goal's wheel speeds, or with a body-rate target its nominal wheels."""
+        assert self.goal is not None
         w = self.goal.target_radps
         if self.gyro_used and self.goal.target_body_rate is not None:
             w = self.geom.wheels_for(self.goal.target_body_rate)
-        self.setpoints = [float(w[0]), float(w[1])]
+        return (float(w[0]), float(w[1]))
 
     def target_body_rate(self) -> Vec3:
         assert self.goal is not None
@@ -392,7 +399,7 @@ class SpinCore:
                 f"{c.max_bias_radps} rad/s a residual bias can be (moving, or a gyro fault)",
                 now_s,
             )
-        self._loop = self.loop_factory(self.geom, self.goal, self.target_body_rate())
+        self._loop = self.loop_factory(self.geom, self.goal, self.target_body_rate(), self._start_setpoints())
         bias, reason = self._loop.calibrate(self._calib)
         if bias is None:
             return self._fail(f"gyro calibration: {reason}", now_s)
@@ -409,8 +416,7 @@ class SpinCore:
         tol = goal.tolerance_radps if goal is not None else 0.1
         if self.gyro_used:
             self.body_rate = self._mean_rate()
-            fresh = self.gyro_fresh(now_s)
-            if not fresh or self.body_rate is None:
+            if not self.gyro_fresh(now_s):
                 if goal is not None and goal.require_gyro:
                     return self._fail(
                         f"bot rate lost on /bot/imu (no sample for {c.gyro_timeout_s:g} s); wheels stopped", now_s
