@@ -185,3 +185,42 @@ def test_gyro_loop_holds_the_plans_body_rate_on_the_worlds_slipping_bot(
     moved = [abs(sp / w - 1.0) for sp, w in zip(r.setpoint_radps, plan_wheels, strict=True)]
     assert max(moved) > 0.005, moved
     assert c.call_stop().success
+
+
+def test_maestro_serial_spins_through_the_emulator_and_survives_losing_it(
+    ros_context: Any, executor: Any, make_node: Any, spin_until: Any, pty_link: Any
+) -> None:
+    from action_msgs.msg import GoalStatus
+
+    from speer_launcher.drivers.maestro.serial_link import release_shared
+    from speer_sim.emulators.maestro import MaestroEmulator, PtyServer
+
+    emu = MaestroEmulator(device=12, serial_timeout_s=0.5)
+    server = PtyServer(emu, pty_link.master).start()
+    try:
+        node = make_spin(ros_context, executor, backend="maestro_serial", port=pty_link.port, feedback_backend="sim")
+        c = Client(make_node("spin_peer_maestro"), spin_until)
+        assert not node.fault and emu.channels[0].target == 0  # opened, nothing moved
+        res = c.result(c.send(target_radps=[6.0, -2.0], hold_s=0.3, timeout_s=20.0))
+        assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+        with server.lock:  # the device really got the pulses: CCW for wheel 0, CW for wheel 1
+            assert emu.channels[0].target > 6080 and emu.channels[1].target < 5920
+
+        with server.lock:
+            emu.mute = True  # the Maestro stops answering mid-spin
+        spin_until(lambda: bool(node.fault), 10.0, "the node to see the device gone")
+        assert "MaestroTimeoutError" in node.fault
+        r = c.result(c.send(target_radps=[3.0, 1.0]))
+        assert r.status == GoalStatus.STATUS_ABORTED and "unavailable" in r.result.message
+        # no keepalive reaches it: the device's own serial timeout turns the wheel pulses off
+        spin_until(lambda: emu.channels[0].target == 0 and emu.channels[1].target == 0, 10.0, "device timeout")
+
+        with server.lock:
+            emu.mute = False
+        spin_until(lambda: not node.fault, 15.0, "reconnect")
+        res = c.result(c.send(target_radps=[3.0, 1.0], hold_s=0.3, timeout_s=20.0))
+        assert res.status == GoalStatus.STATUS_SUCCEEDED, res.result.message
+        assert c.call_stop().success
+    finally:
+        server.stop()
+        release_shared(pty_link.port)

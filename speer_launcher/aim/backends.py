@@ -15,6 +15,7 @@ from typing import Any, Protocol
 
 from speer_common.backend import BackendRegistry
 from speer_launcher.aim.core import ServoMotion
+from speer_launcher.drivers.maestro.protocol import SERIAL_TIMEOUT_BIT, MaestroDeviceError
 from speer_launcher.drivers.maestro.serial_link import MaestroLink, shared_link
 
 SERVOS = ("elevation", "tilt", "latch")
@@ -79,7 +80,9 @@ class MaestroAimServos:
     def configure(self) -> None:
         with self.link.lock:
             if not self.link.is_open:
-                self.link.open()
+                bits = self.link.open()  # the serial-timeout bit: the device's safe stop, not a fault
+                if bits & ~SERIAL_TIMEOUT_BIT:
+                    raise MaestroDeviceError(bits & ~SERIAL_TIMEOUT_BIT)
             for name, ch in self.channels.items():  # speed limits only: nothing moves
                 self.link.set_speed(ch, self.speeds[name])
 

@@ -21,6 +21,7 @@ from typing import Any, Protocol
 from speer_common.backend import BackendRegistry
 from speer_common.errors import BackendError
 from speer_launcher.drivers.feedback360.gpiod_reader import EdgeLists, GpiodEdgeReader
+from speer_launcher.drivers.maestro.protocol import SERIAL_TIMEOUT_BIT, MaestroDeviceError
 from speer_launcher.drivers.maestro.serial_link import MaestroLink, shared_link
 from speer_launcher.spin.servo_map import CENTER_S
 
@@ -134,15 +135,18 @@ class MaestroWheelDrive(_Lifecycle):
         self.keepalive_s = keepalive_s
         self.mirror = mirror
         self._last_check = -math.inf
+        self.timed_out_before = False
 
     def configure(self) -> None:
+        """Open (or reopen) the link. The device's serial-timeout bit found here is the device's
+        own safe stop while we were not talking (at start, or during a fault): recorded in
+        `timed_out_before`, not a failure. Any other bit is."""
         with self.link.lock:
             if not self.link.is_open:
                 bits = self.link.open()
-                if bits:  # errors left from before we started: reported, then cleared
-                    from speer_launcher.drivers.maestro.protocol import MaestroDeviceError
-
-                    raise MaestroDeviceError(bits)
+                self.timed_out_before = bool(bits & SERIAL_TIMEOUT_BIT)
+                if bits & ~SERIAL_TIMEOUT_BIT:
+                    raise MaestroDeviceError(bits & ~SERIAL_TIMEOUT_BIT)
 
     def command(self, pulses_s: tuple[float, float], now_s: float) -> None:
         with self.link.lock:
