@@ -4,9 +4,10 @@
    and 5 % under the nominal map, first-order lag, 120 RPM limit) through its Feedback 360 edges
    (5 us jitter), the decoder and the spin core at the node's 50 Hz, for the test_pit_40m plan's
    wheel speeds: (a) wheels only, to the core's hold (0.1 rad/s) and to the true speeds staying
-   within 0.5 % of the setpoints (to the end of a 12 s run); (b) closed on a simulated bot gyro (the world's transfer with 2 % wheel slips
-   drawn per seed, residual bias 0.005 rad/s, noise 0.002 rad/s, 40 ms latency, 100 Hz) with the
-   closed-loop core, to the core's hold at 0.5 % / 0.2 deg, and the true body-rate error then.
+   within 0.5 % of the setpoints (to the end of a 12 s run); (b) closed on a simulated bot gyro
+   (the world's transfer with 2 % wheel slips drawn per seed, residual bias 0.005 rad/s, noise
+   0.002 rad/s, 40 ms latency, 100 Hz) with the closed-loop core, to the core's hold at 0.5 % /
+   0.2 deg, and the true body-rate error at the end of the run.
 2. Jitter: the spin node (sim backends) in an rclpy executor at its 50 Hz for `--seconds`, with a
    busy-loop process loading the other core; periods between control callbacks, p50/p99.
 
