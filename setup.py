@@ -33,6 +33,7 @@ setup(
         ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
         ("share/" + PACKAGE + "/config/motors", glob("config/motors/*.eng")),
         ("share/" + PACKAGE + "/config/scenarios", glob("config/scenarios/*.yaml")),
+        ("share/" + PACKAGE + "/config/keys", glob("config/keys/*.key")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

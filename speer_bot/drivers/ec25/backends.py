@@ -1,0 +1,171 @@
+"""LTE modem backends for bot_node: `ec25_serial` (pyserial, AT commands) and `sim`.
+
+`read_status()` runs one query cycle, AT+CSQ, AT+CEREG?, AT+QENG="servingcell", each bounded by
+`timeout_s`, and returns a ModemStatus. A modem that stops answering raises a retriable
+BackendError (`ModemTimeoutError`) and the next call tries again; a port that disappears (USB reset)
+is closed and reopened on the next call (`reconnects` counts it). Garbage lines are counted in
+`garbage_lines` and skipped, never mistaken for an answer.
+"""
+
+from __future__ import annotations
+
+import math
+import termios
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from speer_bot.drivers.ec25.parser import Cereg, Csq, Ec25Parser, Event, Final, Garbage, ServingCell
+from speer_common.backend import BackendRegistry
+from speer_common.errors import BackendError
+
+
+class ModemTimeoutError(BackendError):
+    """No final result code from the modem within the timeout."""
+
+
+class ModemError(BackendError):
+    """The modem answered ERROR / +CME ERROR, or the port failed."""
+
+
+@dataclass(frozen=True)
+class ModemStatus:
+    rssi_dbm: float  # NaN = unknown (99)
+    ber: int  # 99 = unknown
+    registration_status: int  # +CEREG stat
+    cell_state: str  # SEARCH, LIMSRV, NOCONN, CONNECT ("" if not reported)
+    rsrp_dbm: float = math.nan
+    rsrq_db: float = math.nan
+    sinr_raw: float = math.nan
+
+    @property
+    def registered(self) -> bool:
+        return self.registration_status in (1, 5)
+
+
+class ModemBackend(Protocol):
+    def configure(self) -> None: ...
+    def activate(self) -> None: ...
+    def deactivate(self) -> None: ...
+    def close(self) -> None: ...
+    def read_status(self) -> ModemStatus: ...
+
+
+MODEM_BACKENDS: BackendRegistry[ModemBackend] = BackendRegistry("modem")
+
+
+@dataclass
+class Ec25Serial:
+    """The EC25 on a serial port (its AT port, e.g. /dev/ttyUSB2 on the Sixfab HAT)."""
+
+    port: str = "/dev/ttyUSB2"
+    baud: int = 115200
+    timeout_s: float = 1.0
+    garbage_lines: int = 0
+    reconnects: int = 0
+    timeouts: int = 0
+    _serial: Any = field(default=None, repr=False)
+    _parser: Ec25Parser = field(default_factory=Ec25Parser, repr=False)
+
+    def configure(self) -> None:
+        self._open()
+        self._command(b"ATE0")  # echo off; the parser would skip the echo anyway
+
+    def _open(self) -> None:
+        import serial
+
+        try:
+            self._serial = serial.Serial(self.port, self.baud, timeout=0.05, write_timeout=self.timeout_s)
+        except (serial.SerialException, OSError) as exc:
+            self._serial = None
+            raise ModemError(f"cannot open modem port {self.port}: {exc}") from exc
+        self._parser = Ec25Parser()
+
+    def activate(self) -> None:
+        pass
+
+    def deactivate(self) -> None:
+        pass
+
+    def close(self) -> None:
+        if self._serial is not None:
+            self._serial.close()
+            self._serial = None
+
+    def _command(self, cmd: bytes) -> list[Event]:
+        """Send one command and collect its events up to the final result code."""
+        import serial
+
+        if self._serial is None:
+            self._open()
+            self.reconnects += 1
+        assert self._serial is not None
+        events: list[Event] = []
+        try:
+            self._serial.reset_input_buffer()
+            self._serial.write(cmd + b"\r")
+            deadline = time.monotonic() + self.timeout_s
+            while time.monotonic() < deadline:
+                chunk = self._serial.read(256)
+                for ev in self._parser.feed(chunk):
+                    if isinstance(ev, Garbage):
+                        self.garbage_lines += 1
+                        continue
+                    events.append(ev)
+                    if isinstance(ev, Final):
+                        if not ev.ok:
+                            raise ModemError(f"{cmd.decode()} -> {ev.text}")
+                        return events
+        except (serial.SerialException, OSError, termios.error) as exc:  # termios: the pty/USB hung up
+            self.close()  # reopened on the next command
+            raise ModemError(f"modem port {self.port} failed: {exc}") from exc
+        self.timeouts += 1
+        raise ModemTimeoutError(f"no answer to {cmd.decode()} within {self.timeout_s:.1f} s")
+
+    def read_status(self) -> ModemStatus:
+        csq = [e for e in self._command(b"AT+CSQ") if isinstance(e, Csq)]
+        reg = [e for e in self._command(b"AT+CEREG?") if isinstance(e, Cereg) and not e.unsolicited]
+        cell = [e for e in self._command(b'AT+QENG="servingcell"') if isinstance(e, ServingCell)]
+        if not csq or not reg:
+            raise ModemError("OK without the +CSQ / +CEREG line")
+        c = cell[-1] if cell else None
+        return ModemStatus(csq[-1].rssi_dbm, csq[-1].ber, reg[-1].stat, c.state if c else "",
+                           c.rsrp_dbm if c else math.nan, c.rsrq_db if c else math.nan,
+                           c.sinr_raw if c else math.nan)
+
+
+@dataclass
+class SimModem:
+    """A modem without hardware; fault knobs: `answering` (False: times out), `registration`."""
+
+    rssi_dbm: float = -71.0
+    registration_status: int = 1
+    answering: bool = True
+
+    def configure(self) -> None:
+        pass
+
+    def activate(self) -> None:
+        pass
+
+    def deactivate(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def read_status(self) -> ModemStatus:
+        if not self.answering:
+            raise ModemTimeoutError("sim modem: not answering (fault knob)")
+        return ModemStatus(self.rssi_dbm, 99, self.registration_status, "NOCONN" if self.registration_status in (1, 5)
+                           else "SEARCH")
+
+
+@MODEM_BACKENDS.register("ec25_serial")
+def _ec25(port: str = "/dev/ttyUSB2", baud: int = 115200, timeout_s: float = 1.0) -> ModemBackend:
+    return Ec25Serial(port=port, baud=baud, timeout_s=timeout_s)
+
+
+@MODEM_BACKENDS.register("sim")
+def _sim(**knobs: Any) -> ModemBackend:
+    return SimModem(**{k: v for k, v in knobs.items() if k in ("rssi_dbm", "registration_status", "answering")})

@@ -1,0 +1,5 @@
+"""The bot's end of the ground link: see `speer_bot.link.endpoint.BotLink`."""
+
+from speer_bot.link.endpoint import BotLink, BotLinkConfig
+
+__all__ = ["BotLink", "BotLinkConfig"]

@@ -1,0 +1,45 @@
+"""Typed refusals of the link. Each has a `kind` the endpoints count on /diagnostics."""
+
+from __future__ import annotations
+
+
+class LinkError(ValueError):
+    """A datagram or command the link refuses. `kind` names the counter it is counted under."""
+
+    kind = "link_error"
+
+
+class MalformedPacketError(LinkError):
+    """Not a packet of this link: too short, wrong length field, wrong version, bad payload."""
+
+    kind = "malformed"
+
+
+class UnknownApidError(MalformedPacketError):
+    """A well-formed packet on an APID this end does not accept."""
+
+    kind = "unknown_apid"
+
+
+class CrcError(LinkError):
+    """The packet error control (CRC-16) does not match: damaged on the way."""
+
+    kind = "crc"
+
+
+class AuthError(LinkError):
+    """The HMAC-SHA256 does not verify: forged, or signed with another key."""
+
+    kind = "forged"
+
+
+class ReplayError(LinkError):
+    """An authentic command whose counter is not above the last accepted one."""
+
+    kind = "replayed"
+
+
+class KeyFileError(LinkError):
+    """The key file is missing, unreadable, or not a key (StartupError in the nodes)."""
+
+    kind = "key_file"

@@ -1,0 +1,402 @@
+"""Reliable file delivery over the link: CFDP class 2 (acknowledged) with `cfdppy`.
+
+The bot is the CFDP source (entity 1), the launcher the destination (entity 2). cfdppy moves no
+bytes: `FileSender.poll` and `FileReceiver.handle_pdu` return raw PDUs the endpoints wrap in
+APID_CFDP space packets (whose CRC-16 guards them; CFDP's own PDU CRC is off, its file checksum is
+CRC-32). The destination runs in immediate NAK mode: a gap or a lost Metadata PDU is NAKed as soon
+as it shows. cfdppy's timers (positive ACK of EOF and Finished, NAK timer) are set short and
+practically unlimited, so an outage of any length ends in repair, not in a fault.
+
+What cfdppy leaves to us (ENVIRONMENT.md), done here:
+- An inactivity timeout on both ends: a transaction that hears nothing from its peer for
+  `inactivity_timeout_s` is abandoned; the sender puts the file back at the head of its queue
+  and sends it again as a new transaction (files are stored on the bot first, so nothing is lost),
+  the receiver drops its partial state so the next transaction can start.
+- Transaction identity: cfdppy's destination feeds a PDU of another transaction into the current
+  one. The receiver keeps a history: PDUs of a finished transaction are dropped (an EOF is still
+  acknowledged, CFDP 4.7.2), a PDU of a new transaction ends the stale one first.
+- The EOF/Finished crossing: a sender still waiting for its EOF ACK ignores the Finished PDU, and
+  the destination, waiting for the Finished ACK, would only repeat Finished. The receiver
+  acknowledges every EOF of a completed transaction, which unblocks the sender.
+- A Finished PDU for a transaction the sender already closed (its Finished ACK was lost) is
+  acknowledged again.
+"""
+
+from __future__ import annotations
+
+import copy
+import struct
+import time
+from collections import Counter, deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from cfdppy import CfdpState
+from cfdppy.exceptions import (
+    InvalidDestinationId,
+    InvalidNakPdu,
+    InvalidPduDirection,
+    InvalidPduForDestHandler,
+    InvalidPduForSourceHandler,
+    InvalidSourceId,
+    InvalidTransactionSeqNum,
+    NoRemoteEntityConfigFound,
+    PduIgnoredForDest,
+    PduIgnoredForSource,
+    SourceFileDoesNotExist,
+)
+from cfdppy.handler.dest import DestHandler, acknowledge_inactive_eof_pdu
+from cfdppy.handler.dest import TransactionStep as DestStep
+from cfdppy.handler.source import SourceHandler
+from cfdppy.mib import (
+    CheckTimerProvider,
+    DefaultFaultHandlerBase,
+    EntityType,
+    IndicationConfig,
+    LocalEntityConfig,
+    RemoteEntityConfig,
+    RemoteEntityConfigTable,
+)
+from cfdppy.request import PutRequest
+from cfdppy.restricted_filestore import RestrictedFilestore
+from cfdppy.user import CfdpUserBase, TransactionFinishedParams
+from spacepackets.cfdp import ChecksumType, ConditionCode, TransactionId, TransmissionMode
+from spacepackets.cfdp.defs import DeliveryCode, Direction
+from spacepackets.cfdp.pdu import AckPdu, DirectiveType, EofPdu, FinishedPdu, MetadataPdu, PduFactory
+from spacepackets.cfdp.pdu.ack import TransactionStatus
+from spacepackets.countdown import Countdown
+from spacepackets.exceptions import InvalidCrcCcitt16Error
+from spacepackets.seqcount import SeqCountProvider
+from spacepackets.util import ByteFieldU16, UnsignedByteField
+
+# What cfdppy raises for a PDU that does not fit its state: counted and dropped, never fatal.
+CFDP_REFUSALS = (
+    InvalidDestinationId, InvalidNakPdu, InvalidPduDirection, InvalidPduForDestHandler, InvalidPduForSourceHandler,
+    InvalidSourceId, InvalidTransactionSeqNum, NoRemoteEntityConfigFound, PduIgnoredForDest, PduIgnoredForSource,
+    SourceFileDoesNotExist,
+)
+
+BOT_ENTITY_ID = ByteFieldU16(1)
+GROUND_ENTITY_ID = ByteFieldU16(2)
+
+
+@dataclass(frozen=True)
+class CfdpConfig:
+    segment_len: int = 1000  # bytes of file data per PDU (one UDP datagram < LTE MTU)
+    ack_interval_s: float = 1.0  # positive ACK timer (EOF, Finished)
+    nak_interval_s: float = 1.0  # NAK timer after EOF while data is missing
+    inactivity_timeout_s: float = 30.0  # our own: no PDU from the peer this long -> abandon
+    check_limit: int = 2
+
+
+_UNLIMITED = 1_000_000_000  # timer expirations: cfdppy never gives up by itself, our timeout does
+
+
+def _remote(entity: UnsignedByteField, cfg: CfdpConfig) -> RemoteEntityConfig:
+    return RemoteEntityConfig(
+        entity_id=entity,
+        max_file_segment_len=cfg.segment_len,
+        max_packet_len=cfg.segment_len + 64,
+        closure_requested=True,
+        crc_on_transmission=False,
+        default_transmission_mode=TransmissionMode.ACKNOWLEDGED,
+        crc_type=ChecksumType.CRC_32,
+        positive_ack_timer_interval_seconds=cfg.ack_interval_s,
+        positive_ack_timer_expiration_limit=_UNLIMITED,
+        check_limit=cfg.check_limit,
+        immediate_nak_mode=True,
+        nak_timer_interval_seconds=cfg.nak_interval_s,
+        nak_timer_expiration_limit=_UNLIMITED,
+    )
+
+
+class _Faults(DefaultFaultHandlerBase):
+    def __init__(self, counts: Counter[str]) -> None:
+        super().__init__()
+        self.counts = counts
+
+    def notice_of_suspension_cb(self, transaction_id: TransactionId, cond: ConditionCode, progress: int) -> None:
+        self.counts[f"cfdp_fault_{cond.name.lower()}"] += 1
+
+    def notice_of_cancellation_cb(self, transaction_id: TransactionId, cond: ConditionCode, progress: int) -> None:
+        self.counts[f"cfdp_fault_{cond.name.lower()}"] += 1
+
+    def abandoned_cb(self, transaction_id: TransactionId, cond: ConditionCode, progress: int) -> None:
+        self.counts[f"cfdp_fault_{cond.name.lower()}"] += 1
+
+    def ignore_cb(self, transaction_id: TransactionId, cond: ConditionCode, progress: int) -> None:
+        self.counts[f"cfdp_fault_{cond.name.lower()}"] += 1
+
+
+class _User(CfdpUserBase):
+    """Collects Transaction-Finished indications; the other indications need no action here."""
+
+    def __init__(self, vfs: Any = None) -> None:
+        super().__init__(vfs)
+        self.finished: list[TransactionFinishedParams] = []
+        self.metadata: dict[TransactionId, str] = {}
+
+    def transaction_indication(self, transaction_indication_params: Any) -> None:
+        pass
+
+    def eof_sent_indication(self, transaction_id: TransactionId) -> None:
+        pass
+
+    def transaction_finished_indication(self, params: TransactionFinishedParams) -> None:
+        self.finished.append(params)
+
+    def metadata_recv_indication(self, params: Any) -> None:
+        if params.dest_file_name is not None:
+            self.metadata[params.transaction_id] = str(params.dest_file_name)
+
+    def file_segment_recv_indication(self, params: Any) -> None:
+        pass
+
+    def report_indication(self, transaction_id: TransactionId, status_report: Any) -> None:
+        pass
+
+    def suspended_indication(self, transaction_id: TransactionId, cond_code: ConditionCode) -> None:
+        pass
+
+    def resumed_indication(self, transaction_id: TransactionId, progress: int) -> None:
+        pass
+
+    def fault_indication(self, transaction_id: TransactionId, cond_code: ConditionCode, progress: int) -> None:
+        pass
+
+    def abandoned_indication(self, transaction_id: TransactionId, cond_code: ConditionCode, progress: int) -> None:
+        pass
+
+    def eof_recv_indication(self, transaction_id: TransactionId) -> None:
+        pass
+
+
+class _CheckTimers(CheckTimerProvider):
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+
+    def provide_check_timer(self, local_entity_id: UnsignedByteField, remote_entity_id: UnsignedByteField,
+                            entity_type: EntityType) -> Countdown:
+        return Countdown.from_seconds(self.seconds)
+
+
+def _parse(raw: bytes) -> Any:
+    """A PDU object, or None if the bytes are no CFDP PDU."""
+    try:
+        return PduFactory.from_raw(raw)
+    except (ValueError, IndexError, struct.error, InvalidCrcCcitt16Error):  # what spacepackets raises on garbage
+        return None
+
+
+def _plain_name(name: str | None) -> bool:
+    return bool(name) and "/" not in str(name) and "\\" not in str(name) and not str(name).startswith(".")
+
+
+def _tid(pdu: Any) -> TransactionId:
+    return TransactionId(pdu.source_entity_id, pdu.transaction_seq_num)
+
+
+@dataclass
+class FileSender:
+    """The bot's CFDP source: sends queued files one transaction at a time, paced by a byte budget."""
+
+    cfg: CfdpConfig = field(default_factory=CfdpConfig)
+    on_delivered: Callable[[Path], None] | None = None
+    clock: Callable[[], float] = time.monotonic
+    counts: Counter[str] = field(default_factory=Counter)
+
+    def __post_init__(self) -> None:
+        self._user = _User()
+        table = RemoteEntityConfigTable([_remote(GROUND_ENTITY_ID, self.cfg)])
+        self.handler = SourceHandler(
+            cfg=LocalEntityConfig(BOT_ENTITY_ID, IndicationConfig(), _Faults(self.counts)),
+            seq_num_provider=SeqCountProvider(16),
+            remote_cfg_table=table,
+            user=self._user,
+            check_timer_provider=_CheckTimers(self.cfg.nak_interval_s * 10),
+        )
+        self.queue: deque[Path] = deque()
+        self.current: Path | None = None
+        self._last_heard = self.clock()
+        self._closed: dict[TransactionId, Any] = {}  # transactions we finished: their PDU config
+        self._out: list[bytes] = []
+
+    def enqueue(self, path: Path) -> None:
+        if path != self.current and path not in self.queue:
+            self.queue.append(path)
+
+    @property
+    def pending(self) -> int:
+        return len(self.queue) + (self.current is not None)
+
+    def handle_pdu(self, raw: bytes) -> None:
+        pdu = _parse(raw)
+        if pdu is None:
+            self.counts["cfdp_malformed"] += 1
+            return
+        tid = _tid(pdu)
+        if isinstance(pdu, FinishedPdu) and tid in self._closed:
+            conf = copy.copy(pdu.pdu_header.pdu_conf)
+            conf.direction = Direction.TOWARDS_RECEIVER
+            self._out.append(bytes(AckPdu(conf, DirectiveType.FINISHED_PDU, pdu.condition_code,
+                                          TransactionStatus.TERMINATED).pack()))
+            self.counts["cfdp_finished_reacked"] += 1
+            return
+        if self.handler.state == CfdpState.IDLE or tid != self.handler.transaction_id:
+            self.counts["cfdp_stale_pdu"] += 1
+            return
+        self._last_heard = self.clock()
+        self._run(pdu)
+
+    def _run(self, pdu: Any = None) -> bool:
+        """One state machine step; returns whether PDUs came out."""
+        try:
+            self.handler.state_machine(pdu)
+        except CFDP_REFUSALS as exc:
+            self.counts[f"cfdp_{type(exc).__name__}"] += 1
+        made = False
+        while (holder := self.handler.get_next_packet()) is not None:
+            self._out.append(bytes(holder.pdu.pack()))
+            made = True
+        self._collect_finished()
+        return made
+
+    def _collect_finished(self) -> None:
+        while self._user.finished:
+            params = self._user.finished.pop(0)
+            done = self.current
+            self.current = None
+            fp = params.finished_params
+            if fp.condition_code == ConditionCode.NO_ERROR and fp.delivery_code == DeliveryCode.DATA_COMPLETE:
+                self._closed[params.transaction_id] = True
+                self.counts["files_delivered"] += 1
+                if done is not None and self.on_delivered is not None:
+                    self.on_delivered(done)
+            elif done is not None:
+                self.counts["files_retried"] += 1
+                self.queue.appendleft(done)
+
+    def poll(self, budget_bytes: int) -> list[bytes]:
+        """Advance timers, start the next file, emit PDUs up to about `budget_bytes` of them."""
+        now = self.clock()
+        if self.handler.state != CfdpState.IDLE and now - self._last_heard > self.cfg.inactivity_timeout_s:
+            self.counts["cfdp_inactivity_timeouts"] += 1
+            self.handler.reset()
+            if self.current is not None:
+                self.queue.appendleft(self.current)
+                self.current = None
+        if self.handler.state == CfdpState.IDLE and self.current is None:
+            while self.queue:
+                path = self.queue.popleft()
+                if not path.is_file():
+                    self.counts["files_missing"] += 1
+                    continue
+                req = PutRequest(destination_id=GROUND_ENTITY_ID, source_file=path, dest_file=Path(path.name),
+                                 trans_mode=TransmissionMode.ACKNOWLEDGED, closure_requested=True)
+                if self.handler.put_request(req):
+                    self.current = path
+                    self._last_heard = now
+                break
+        spent = sum(len(p) for p in self._out)
+        while spent < budget_bytes and self.handler.state != CfdpState.IDLE:
+            before = len(self._out)
+            if not self._run():
+                break
+            spent += sum(len(p) for p in self._out[before:])
+        out, self._out = self._out, []
+        return out
+
+
+@dataclass(frozen=True)
+class ReceivedFile:
+    name: str
+    path: Path
+    complete: bool  # CFDP delivery code DATA_COMPLETE and checksum verified
+
+
+@dataclass
+class FileReceiver:
+    """The launcher's CFDP destination, writing into `download_dir` only (RestrictedFilestore)."""
+
+    download_dir: Path
+    cfg: CfdpConfig = field(default_factory=CfdpConfig)
+    clock: Callable[[], float] = time.monotonic
+    counts: Counter[str] = field(default_factory=Counter)
+
+    def __post_init__(self) -> None:
+        self.download_dir.mkdir(parents=True, exist_ok=True)
+        self._user = _User(RestrictedFilestore(self.download_dir.resolve()))
+        table = RemoteEntityConfigTable([_remote(BOT_ENTITY_ID, self.cfg)])
+        self.handler = DestHandler(
+            cfg=LocalEntityConfig(GROUND_ENTITY_ID, IndicationConfig(), _Faults(self.counts)),
+            user=self._user,
+            remote_cfg_table=table,
+            check_timer_provider=_CheckTimers(self.cfg.nak_interval_s * 2),
+        )
+        self._done: set[TransactionId] = set()
+        self._last_heard = self.clock()
+        self._out: list[bytes] = []
+        self.received: list[ReceivedFile] = []
+
+    def handle_pdu(self, raw: bytes) -> None:
+        pdu = _parse(raw)
+        if pdu is None:
+            self.counts["cfdp_malformed"] += 1
+            return
+        if isinstance(pdu, MetadataPdu) and not _plain_name(pdu.dest_file_name):
+            self.counts["cfdp_refused_file_name"] += 1  # never write outside download_dir
+            return
+        tid = _tid(pdu)
+        busy = self.handler.state != CfdpState.IDLE
+        current = self.handler.transaction_id if busy else None
+        if tid in self._done:
+            if isinstance(pdu, EofPdu):
+                self._out.append(bytes(acknowledge_inactive_eof_pdu(pdu, TransactionStatus.TERMINATED).pack()))
+            if not (current == tid and self.handler.step == DestStep.WAITING_FOR_FINISHED_ACK):
+                self.counts["cfdp_stale_pdu"] += 1
+                return
+        elif busy and tid != current:
+            # The sender moved on: the current transaction is over for it.
+            self.counts["cfdp_superseded"] += 1
+            self.handler.reset()
+            self._drain_discard()
+        self._last_heard = self.clock()
+        self._run(pdu)
+
+    def _drain_discard(self) -> None:
+        while self.handler.get_next_packet() is not None:
+            pass
+
+    def _run(self, pdu: Any = None) -> None:
+        try:
+            self.handler.state_machine(pdu)
+        except CFDP_REFUSALS as exc:
+            self.counts[f"cfdp_{type(exc).__name__}"] += 1
+        while (holder := self.handler.get_next_packet()) is not None:
+            self._out.append(bytes(holder.pdu.pack()))
+        while self._user.finished:
+            params = self._user.finished.pop(0)
+            self._done.add(params.transaction_id)
+            fp = params.finished_params
+            name = self._user.metadata.pop(params.transaction_id, "")
+            ok = fp.condition_code == ConditionCode.NO_ERROR and fp.delivery_code == DeliveryCode.DATA_COMPLETE
+            self.counts["files_received" if ok else "files_failed"] += 1
+            self.received.append(ReceivedFile(name, self.download_dir / name, ok))
+
+    def poll(self) -> list[bytes]:
+        """Advance cfdppy's timers (NAK, positive ACK) and our inactivity timeout."""
+        if self.handler.state != CfdpState.IDLE:
+            if self.clock() - self._last_heard > self.cfg.inactivity_timeout_s:
+                self.counts["cfdp_inactivity_timeouts"] += 1
+                self.handler.reset()
+                self._drain_discard()
+            else:
+                self._run()
+        out, self._out = self._out, []
+        return out
+
+    def take_received(self) -> list[ReceivedFile]:
+        out, self.received = self.received, []
+        return out

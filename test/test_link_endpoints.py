@@ -1,0 +1,181 @@
+"""The bot's endpoint and the launcher's, over real UDP sockets on loopback (no relay, no ROS).
+
+Each test drives both ends' poll() alternately until a bounded deadline; the ground side is
+judged by what it returns (exactly-once telemetry, verified acks) and the bot side by what
+poll() hands the bot core (verified commands only) and its counters.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import socket
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from speer_bot.link import BotLink, BotLinkConfig
+from speer_common.link import auth, commands, packets
+from speer_common.link.files import CfdpConfig
+from speer_launcher.link.ground import GroundEvents, GroundLink, GroundLinkConfig
+
+KEY = auth.load_key("keys/sim_test_link.key")
+FAST_CFDP = CfdpConfig(ack_interval_s=0.2, nak_interval_s=0.2, inactivity_timeout_s=5.0)
+
+
+def make_pair(tmp_path: Path, key: auth.LinkKey = KEY) -> tuple[BotLink, GroundLink]:
+    ground = GroundLink(KEY, GroundLinkConfig(tmp_path / "down", bind_host="127.0.0.1", bind_port=0,
+                                              bot_port=0, repair_period_s=0.1, cfdp=FAST_CFDP))
+    bot = BotLink(key, BotLinkConfig(tmp_path / "store", bind_host="127.0.0.1", bind_port=0,
+                                     ground_port=ground.local_port, heartbeat_period_s=0.2, cfdp=FAST_CFDP))
+    ground.bot_address = ("127.0.0.1", bot.local_port)
+    return bot, ground
+
+
+def run(bot: BotLink, ground: GroundLink, until: Callable[[], bool], timeout_s: float = 10.0,
+        on_commands: Callable[[list[commands.Command]], None] | None = None) -> list[GroundEvents]:
+    events: list[GroundEvents] = []
+    deadline = time.monotonic() + timeout_s
+    while not until():
+        if time.monotonic() > deadline:
+            pytest.fail(f"link did not converge in {timeout_s} s; bot {dict(bot.stats)} ground {dict(ground.stats)}")
+        cmds = bot.poll()
+        if on_commands is not None:
+            on_commands(cmds)
+        events.append(ground.poll())
+        time.sleep(0.002)
+    return events
+
+
+def test_command_verified_acked_and_retransmission_not_reexecuted(tmp_path: Path) -> None:
+    bot, ground = make_pair(tmp_path)
+    seen: list[commands.Command] = []
+    results: list[commands.CommandResult] = []
+    counter = ground.submit(lambda n: commands.Arm(n, 7), timeout_s=5.0)
+    # The bot core is slow to answer: the ground resends identical bytes meanwhile.
+    run(bot, ground, lambda: ground.stats["commands_resent"] >= 2, on_commands=seen.extend)
+    bot.ack(seen[0], True, "armed", state=2, armed=True)
+    deadline = time.monotonic() + 5
+    while not results:
+        assert time.monotonic() < deadline, dict(ground.stats)
+        seen.extend(bot.poll())
+        results.extend(ground.poll().results)
+        time.sleep(0.002)
+    r = results[0]
+    assert r.counter == counter and r.ack is not None and r.ack.accepted and r.ack.armed and r.ack.state == 2
+    assert seen == [commands.Arm(counter, 7)]  # executed once although it arrived three times
+    assert bot.stats["duplicate_command"] >= 2
+
+
+def test_command_without_answer_times_out(tmp_path: Path) -> None:
+    bot, ground = make_pair(tmp_path)
+    ground.submit(lambda n: commands.Disarm(n, 7), timeout_s=0.3)
+    results: list[commands.CommandResult] = []
+    deadline = time.monotonic() + 5
+    while not results:
+        assert time.monotonic() < deadline
+        bot.poll()  # the bot core never acks
+        results.extend(ground.poll().results)
+        time.sleep(0.005)
+    assert results[0].ack is None and results[0].round_trip_s >= 0.3 and ground.pending_commands == 0
+
+
+def test_forged_replayed_and_garbage_are_refused_and_counted(tmp_path: Path) -> None:
+    bot, ground = make_pair(tmp_path)
+    wrong = auth.LinkKey(os.urandom(32), Path("x"), True)
+    attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    target = ("127.0.0.1", bot.local_port)
+    good = commands.command_packet(KEY, 0, commands.Arm(1000, 7))
+    attacker.sendto(commands.command_packet(wrong, 0, commands.Arm(2000, 7)), target)  # forged
+    ground.sock.sendto(good, target)  # authentic, from the launcher
+    attacker.sendto(commands.command_packet(KEY, 1, commands.Disarm(999, 7)), target)  # older counter: replay
+    attacker.sendto(b"\x00garbage\xff" * 3, target)  # malformed
+    damaged = bytearray(commands.command_packet(KEY, 2, commands.Arm(3000, 7)))
+    damaged[12] ^= 0x40
+    attacker.sendto(bytes(damaged), target)  # crc
+    got: list[commands.Command] = []
+    deadline = time.monotonic() + 5
+    while sum(bot.stats[k] for k in ("forged", "replayed", "malformed", "crc")) < 4 or not got:
+        assert time.monotonic() < deadline, dict(bot.stats)
+        got += bot.poll()
+        time.sleep(0.01)
+    assert got == [commands.Arm(1000, 7)]
+    assert (bot.stats["forged"], bot.stats["replayed"], bot.stats["malformed"], bot.stats["crc"]) == (1, 1, 1, 1)
+    # The bot's heartbeat tells the launcher what it refused, for the launcher's /diagnostics.
+    run(bot, ground, lambda: ground.last_status is not None and ground.last_status.commands_rejected["forged"] == 1)
+    assert ground.last_status is not None and ground.last_status.commands_rejected["replayed"] == 1
+    # A reboot keeps the counter: the same authentic packet replayed later is refused.
+    bot.close()
+    bot2 = BotLink(KEY, BotLinkConfig(tmp_path / "store", bind_host="127.0.0.1", bind_port=0))
+    attacker.sendto(good, ("127.0.0.1", bot2.local_port))
+    deadline = time.monotonic() + 5
+    while not bot2.stats["replayed"] and not bot2.stats["duplicate_command"]:
+        assert time.monotonic() < deadline
+        assert bot2.poll() == []
+        time.sleep(0.01)
+    assert bot2.stats["replayed"] + bot2.stats["duplicate_command"] == 1
+    attacker.close()
+
+
+def test_telemetry_exactly_once_with_tail_gap_repaired(tmp_path: Path) -> None:
+    bot, ground = make_pair(tmp_path)
+    real_send = bot._send
+    dropped = 0
+
+    def lossy(raw: bytes) -> None:  # lose every 7th live IMU packet and the last 5 outright
+        nonlocal dropped
+        f = packets.unframe(raw)
+        if f.apid == packets.APID_IMU and bot.stats["resent"] == 0 and (f.seq_count % 7 == 3 or f.seq_count >= 195):
+            dropped += 1
+            return
+        real_send(raw)
+
+    bot._send = lossy  # type: ignore[method-assign]
+    for i in range(200):
+        bot.send_imu(packets.ImuSample(i * 0.01, (0.0, 0.0, 9.8), (0.1 * i, 0.0, 0.0)))
+    bot._send = real_send  # type: ignore[method-assign]
+    got: dict[int, packets.ImuSample] = {}
+    dups = 0
+
+    def done() -> bool:
+        nonlocal dups
+        return len(got) == 200
+
+    deadline = time.monotonic() + 10
+    while not done():
+        assert time.monotonic() < deadline, (len(got), dict(ground.stats), dict(bot.stats))
+        bot.poll()
+        for r in ground.poll().telemetry:
+            if r.apid == packets.APID_IMU:
+                dups += r.count in got
+                assert isinstance(r.payload, packets.ImuSample)
+                got[r.count] = r.payload
+        time.sleep(0.002)
+    assert dropped > 30 and dups == 0
+    assert all(got[i].gyro_radps[0] == pytest.approx(0.1 * i) for i in range(200))
+    assert ground.stats["repaired"] == dropped
+
+
+def test_file_delivery_byte_exact_and_store_first(tmp_path: Path) -> None:
+    bot, ground = make_pair(tmp_path)
+    rng = np.random.default_rng(4)
+    img = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    jpg = bot.store_jpeg("cam0_000001.jpg", img)
+    blob = rng.bytes(25_000)
+    bot.store_file("flight.log", blob)
+    received = []
+    deadline = time.monotonic() + 20
+    while len(received) < 2:
+        assert time.monotonic() < deadline, (dict(bot.stats), dict(ground.stats))
+        bot.poll()
+        received += ground.poll().files
+        time.sleep(0.002)
+    names = {r.name: r for r in received}
+    assert set(names) == {"cam0_000001.jpg", "flight.log"} and all(r.complete for r in names.values())
+    assert hashlib.sha256(names["flight.log"].path.read_bytes()).digest() == hashlib.sha256(blob).digest()
+    assert names["cam0_000001.jpg"].path.read_bytes() == jpg.read_bytes()
+    run(bot, ground, lambda: bot.files_pending == 0 and bot.stats["files_delivered"] == 2, timeout_s=10)
+    assert (tmp_path / "store" / "delivered.txt").read_text().split() == ["cam0_000001.jpg", "flight.log"]
