@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BotTelemetry.msg"
   "msg/ActuatorEvent.msg"
   "msg/IgnitionTrim.msg"
+  "msg/MissionStep.msg"
   "srv/SelectSite.srv"
   "srv/SolveLaunch.srv"
   "srv/UploadPlan.srv"
