@@ -221,7 +221,8 @@ class FileSender:
         self.current: Path | None = None
         self._last_heard = self.clock()
         self._closed: dict[TransactionId, Any] = {}  # transactions we finished: their PDU config
-        self._out: list[bytes] = []
+        self._out: deque[bytes] = deque()  # paced: released by poll() within its byte budget
+        self._queued: set[bytes] = set()  # a NAK repeated before the retransmission left: queue once
 
     def enqueue(self, path: Path) -> None:
         if path != self.current and path not in self.queue:
@@ -240,8 +241,8 @@ class FileSender:
         if isinstance(pdu, FinishedPdu) and tid in self._closed:
             conf = copy.copy(pdu.pdu_header.pdu_conf)
             conf.direction = Direction.TOWARDS_RECEIVER
-            self._out.append(bytes(AckPdu(conf, DirectiveType.FINISHED_PDU, pdu.condition_code,
-                                          TransactionStatus.TERMINATED).pack()))
+            self._queue(bytes(AckPdu(conf, DirectiveType.FINISHED_PDU, pdu.condition_code,
+                                     TransactionStatus.TERMINATED).pack()))
             self.counts["cfdp_finished_reacked"] += 1
             return
         if self.handler.state == CfdpState.IDLE or tid != self.handler.transaction_id:
@@ -258,10 +259,17 @@ class FileSender:
             self.counts[f"cfdp_{type(exc).__name__}"] += 1
         made = False
         while (holder := self.handler.get_next_packet()) is not None:
-            self._out.append(bytes(holder.pdu.pack()))
+            self._queue(bytes(holder.pdu.pack()))
             made = True
         self._collect_finished()
         return made
+
+    def _queue(self, raw: bytes) -> None:
+        if raw in self._queued:
+            self.counts["cfdp_duplicate_suppressed"] += 1
+            return
+        self._queued.add(raw)
+        self._out.append(raw)
 
     def _collect_finished(self) -> None:
         while self._user.finished:
@@ -279,11 +287,14 @@ class FileSender:
                 self.queue.appendleft(done)
 
     def poll(self, budget_bytes: int) -> list[bytes]:
-        """Advance timers, start the next file, emit PDUs up to about `budget_bytes` of them."""
+        """Advance timers, start the next file, release PDUs up to about `budget_bytes` of them
+        (a NAK's retransmissions come out of cfdppy at once; they leave here at the budget's pace)."""
         now = self.clock()
         if self.handler.state != CfdpState.IDLE and now - self._last_heard > self.cfg.inactivity_timeout_s:
             self.counts["cfdp_inactivity_timeouts"] += 1
             self.handler.reset()
+            self._out.clear()
+            self._queued.clear()
             if self.current is not None:
                 self.queue.appendleft(self.current)
                 self.current = None
@@ -299,13 +310,22 @@ class FileSender:
                     self.current = path
                     self._last_heard = now
                 break
-        spent = sum(len(p) for p in self._out)
-        while spent < budget_bytes and self.handler.state != CfdpState.IDLE:
-            before = len(self._out)
+        out: list[bytes] = []
+        spent = 0
+
+        def release() -> None:
+            nonlocal spent
+            while self._out and spent < budget_bytes:
+                raw = self._out.popleft()
+                self._queued.discard(raw)
+                out.append(raw)
+                spent += len(raw)
+
+        release()
+        while spent < budget_bytes and not self._out and self.handler.state != CfdpState.IDLE:
             if not self._run():
                 break
-            spent += sum(len(p) for p in self._out[before:])
-        out, self._out = self._out, []
+            release()
         return out
 
 

@@ -25,7 +25,15 @@ from pathlib import Path
 from spacepackets.ccsds.spacepacket import PacketType
 
 from speer_common.link.auth import CounterSource, LinkKey, ReplayGuard, open_signed
-from speer_common.link.commands import Ack, Command, RetransmitRequest, command_packet, decode_ack, retransmit_packet
+from speer_common.link.commands import (
+    MAX_RETRANSMIT_RANGES,
+    Ack,
+    Command,
+    RetransmitRequest,
+    command_packet,
+    decode_ack,
+    retransmit_packet,
+)
 from speer_common.link.errors import LinkError, ReplayError
 from speer_common.link.files import CfdpConfig, FileReceiver, ReceivedFile
 from speer_common.link.packets import (
@@ -59,6 +67,7 @@ class GroundLinkConfig:
     bot_port: int = 47001
     command_retry_s: float = 0.25
     repair_period_s: float = 0.5
+    repair_requests_per_period: int = 8  # x 64 ranges each
     max_missing: int = 500_000  # per APID; older gaps are given up (counted) beyond this
     cfdp: CfdpConfig = field(default_factory=CfdpConfig)
 
@@ -270,9 +279,14 @@ class GroundLink:
             ev.results.append(CommandResult(counter, p.command, ack, self.clock() - p.sent_at))
 
     def _request_repairs(self) -> None:
+        """Ask for the oldest gaps first, up to `repair_requests_per_period` requests per APID."""
+        per = MAX_RETRANSMIT_RANGES
         for apid, track in self._tracks.items():
-            if track.missing:
-                req = RetransmitRequest(self._control_counters.next(), apid, track.ranges(64))
+            if not track.missing:
+                continue
+            ranges = track.ranges(per * self.cfg.repair_requests_per_period)
+            for i in range(0, len(ranges), per):
+                req = RetransmitRequest(self._control_counters.next(), apid, ranges[i : i + per])
                 self._send(retransmit_packet(self.key, self._seq.take(APID_LINK_CONTROL), req))
                 self.stats["repair_requests"] += 1
 

@@ -1,7 +1,335 @@
-"""`ground_link_node`: ground link. Placeholder until the bot issue delivers it."""
+"""`ground_link_node` (namespace /launcher): the launcher's end of the LTE link to the bot.
 
-from speer_common.node_main import not_built
+A thin rclpy shell over `speer_launcher.link.ground.GroundLink` (UDP, CCSDS Space Packets, HMAC-
+SHA256 commands, CFDP class 2 files; see speer_common/link). It polls the link every
+`poll_period_s`, republishes what the bot sends, and signs and sends the commands it is asked for.
+
+Publishes (absolute names):
+- `/bot/telemetry` (speer_msgs/BotTelemetry): every state, IMU and rate packet exactly once, live
+  or repaired later (repairs arrive out of order; `sequence_count` and `bot_time_s` place them;
+  `packets_lost` = packets on that APID still missing now). header.stamp: ground receive time.
+- `/bot/flight_state` (speer_msgs/BotFlightState): live state packets only (a repaired one is
+  history and would step the state back). header.stamp: receive time.
+- `/bot/imu` (sensor_msgs/Imu, frame "bot", body axes, rad/s and m/s^2): live IMU samples and the
+  bias-corrected gyro-rate stream the bot sends in the tube (spin loop input; a rate sample has
+  linear_acceleration_covariance[0] = -1: not measured). No orientation (covariance[0] = -1).
+- `/bot/image` (sensor_msgs/Image, bgr8, frame "bot_<camera>"): each camera JPEG delivered by CFDP,
+  decoded with OpenCV, once. Other files (the flight log) are only written to `download_dir`.
+- `/diagnostics`: link health: age of the last packet, counters (received, repaired, duplicates
+  dropped, CRC/malformed/forged refusals here, the bot's own refusal counts from its heartbeat),
+  missing packets per APID, files, key in use ("TEST key (sim only)" for the committed sim key).
+
+Services (each signs with a fresh counter, resends until the bot's signed ack, at most `timeout_s`
+of the request or `ack_timeout_s`; on timeout accepted=false and the message says so: the bot may
+or may not have executed it, and the counter it carried can never be replayed later):
+- `~/upload_plan` (speer_msgs/UploadPlan): IgnitionPlan -> accepted, message, the plan checksum the
+  bot computed of what it holds, and the launcher's own checksum of what it sent.
+- `~/arm` (speer_msgs/ArmBot): arm=true arms for plan_id, arm=false disarms -> accepted, message,
+  the inhibits from the ack (armed) and the latest state packet (the others).
+- `~/trim` (speer_msgs/SendTrim): IgnitionTrim (times from separation) -> accepted, message.
+
+Parameters: key_file (relative = config dir; config/link.yaml says which key is which), bind_host,
+bind_port, bot_host, bot_port, download_dir, ack_timeout_s, command_retry_s, repair_period_s,
+inactivity_timeout_s (CFDP, our own), poll_period_s, link_timeout_s (diagnostics: silent link).
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import Image, Imu
+from speer_msgs.msg import BotFlightState, BotTelemetry
+from speer_msgs.srv import ArmBot, SendTrim, UploadPlan
+
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import StartupError
+from speer_common.health import Level
+from speer_common.link.auth import load_key
+from speer_common.link.commands import PLAN_FIELDS, Arm, Command, Disarm, PlanUpload, TrimCommand
+from speer_common.link.errors import KeyFileError
+from speer_common.link.files import CfdpConfig, ReceivedFile
+from speer_common.link.packets import APID_IMU, APID_RATE, APID_STATE, ImuSample, RateSample, StateReport
+from speer_common.node_main import run_node
+from speer_common.params import ParamSpec, declare
+from speer_launcher.link.ground import CommandResult, GroundLink, GroundLinkConfig, Received
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+
+SPECS = (
+    ParamSpec("key_file", "keys/sim_test_link.key", "HMAC key file (hex); relative = config dir", read_only=True),
+    ParamSpec("bind_host", "0.0.0.0", "local UDP address", read_only=True),
+    ParamSpec("bind_port", 47000, "local UDP port (0 = any)", min_value=0, max_value=65535, read_only=True),
+    ParamSpec("bot_host", "127.0.0.1", "bot address until authentic packets show where it is", read_only=True),
+    ParamSpec("bot_port", 47001, "bot UDP port", min_value=1, max_value=65535, read_only=True),
+    ParamSpec("download_dir", "", "where delivered files go; empty = <tmp>/speer_downlink", read_only=True),
+    ParamSpec("ack_timeout_s", 2.0, "default wait for a command's ack, s", min_value=0.05, max_value=60.0),
+    ParamSpec("command_retry_s", 0.25, "resend an unacknowledged command after, s", min_value=0.01, max_value=10.0,
+              read_only=True),
+    ParamSpec("repair_period_s", 0.5, "ask for missing packets every, s", min_value=0.05, max_value=30.0,
+              read_only=True),
+    ParamSpec("inactivity_timeout_s", 30.0, "CFDP: abandon a silent transaction after, s", min_value=1.0,
+              max_value=3600.0, read_only=True),
+    ParamSpec("poll_period_s", 0.01, "link poll period, s", min_value=0.001, max_value=1.0, read_only=True),
+    ParamSpec("link_timeout_s", 3.0, "diagnostics WARN when nothing heard for, s", min_value=0.1, max_value=600.0),
+)
 
 
-def main() -> int:
-    return not_built("the LTE ground link to the bot (bot issue)")
+def _finite(x: float) -> float:
+    return float(x) if math.isfinite(x) else math.nan
+
+
+class GroundLinkNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("ground_link_node", **kwargs)
+        self.params = declare(self, SPECS)
+        p = self.params
+        try:
+            self.key = load_key(p["key_file"])
+        except KeyFileError as exc:
+            raise StartupError(str(exc)) from exc
+        download = Path(p["download_dir"] or Path(tempfile.gettempdir()) / "speer_downlink")
+        cfg = GroundLinkConfig(
+            download_dir=download, bind_host=p["bind_host"], bind_port=int(p["bind_port"]), bot_host=p["bot_host"],
+            bot_port=int(p["bot_port"]), command_retry_s=p["command_retry_s"], repair_period_s=p["repair_period_s"],
+            cfdp=CfdpConfig(inactivity_timeout_s=p["inactivity_timeout_s"]),
+        )
+        try:
+            self.link = GroundLink(self.key, cfg, clock=self._now_s)
+        except OSError as exc:
+            raise StartupError(f"cannot bind UDP {cfg.bind_host}:{cfg.bind_port}: {exc}") from exc
+        self.pub_telemetry = self.create_publisher(BotTelemetry, "/bot/telemetry", 100)
+        self.pub_state = self.create_publisher(BotFlightState, "/bot/flight_state", 10)
+        self.pub_imu = self.create_publisher(Imu, "/bot/imu", 100)
+        self.pub_image = self.create_publisher(Image, "/bot/image", 5)
+        # The service callbacks are coroutines that await the ack the poll timer delivers: they must
+        # not share the timer's mutually exclusive group, or the timer never runs while they wait.
+        commands = ReentrantCallbackGroup()
+        self.create_service(UploadPlan, "~/upload_plan", self.on_upload_plan, callback_group=commands)
+        self.create_service(ArmBot, "~/arm", self.on_arm, callback_group=commands)
+        self.create_service(SendTrim, "~/trim", self.on_trim, callback_group=commands)
+        self.diagnostics = DiagnosticsPublisher(self, "link", f"udp:{cfg.bind_port}")
+        self.diagnostics.health.set_value("key", self.key.describe())
+        self._waiters: dict[int, Future] = {}
+        self.latest_state: StateReport | None = None
+        self.images_published = 0
+        self.files_received: list[ReceivedFile] = []
+        self.timer = self.create_timer(p["poll_period_s"], self.on_poll)
+        self.health_timer = self.create_timer(0.5, self.on_health)
+
+    def _now_s(self) -> float:
+        import time
+
+        return time.monotonic()  # link timers are wall-clock: the radio does not run on sim time
+
+    # ---- link -> ROS -------------------------------------------------------------------------
+
+    def on_poll(self) -> None:
+        ev = self.link.poll()
+        for r in ev.telemetry:
+            self._publish(r)
+        for res in ev.results:
+            fut = self._waiters.pop(res.counter, None)
+            if fut is not None and not fut.done():
+                fut.set_result(res)
+        for f in ev.files:
+            self._file(f)
+
+    def _publish(self, r: Received) -> None:
+        stamp = self.get_clock().now().to_msg()
+        msg = BotTelemetry()
+        msg.header.stamp = stamp
+        msg.header.frame_id = "bot"
+        msg.apid, msg.sequence_count = r.apid, r.seq_count
+        msg.packets_lost = self.link.missing(r.apid)
+        msg.bot_time_s = float(r.payload.bot_time_s)
+        if isinstance(r.payload, StateReport) and r.live:
+            self.latest_state = r.payload
+        state = r.payload if isinstance(r.payload, StateReport) else self.latest_state
+        if state is not None:
+            msg.flight = self._flight(state, stamp)
+            msg.battery_voltage_v = _finite(state.battery_voltage_v)
+            msg.rssi_dbm = _finite(state.rssi_dbm)
+            msg.registration_status = state.registration_status
+        else:
+            msg.rssi_dbm = math.nan
+        if isinstance(r.payload, ImuSample | RateSample):
+            msg.imu = self._imu(r.payload, stamp)
+        self.pub_telemetry.publish(msg)
+        if r.live and isinstance(r.payload, StateReport):
+            self.pub_state.publish(msg.flight)
+        if r.live and isinstance(r.payload, ImuSample | RateSample):
+            self.pub_imu.publish(msg.imu)
+
+    @staticmethod
+    def _flight(s: StateReport, stamp: Any) -> BotFlightState:
+        m = BotFlightState()
+        m.header.stamp = stamp
+        m.header.frame_id = "bot"
+        m.state, m.plan_id = s.state, s.plan_id
+        i = m.inhibits
+        i.armed, i.launch_detected, i.free_fall_confirmed = s.armed, s.launch_detected, s.free_fall_confirmed
+        i.free_fall_duration_s = _finite(s.free_fall_duration_s)
+        i.launch_pulse_peak_mps2 = _finite(s.launch_pulse_peak_mps2)
+        i.last_safing_reason = s.last_safing_reason
+        m.time_since_launch_s = _finite(s.time_since_launch_s)
+        m.measured_launch_speed_mps = _finite(s.measured_launch_speed_mps)
+        m.ignition_time_s = _finite(s.ignition_time_s)
+        m.spin_rate_radps = _finite(s.spin_rate_radps)
+        if hasattr(m, "reason"):
+            m.reason = s.transition_reason
+        return m
+
+    @staticmethod
+    def _imu(s: ImuSample | RateSample, stamp: Any) -> Imu:
+        m = Imu()
+        m.header.stamp = stamp
+        m.header.frame_id = "bot"
+        m.orientation_covariance[0] = -1.0
+        m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = (float(v) for v in s.gyro_radps)
+        if isinstance(s, ImuSample):
+            a = m.linear_acceleration
+            a.x, a.y, a.z = (float(v) for v in s.accel_mps2)
+        else:
+            m.linear_acceleration_covariance[0] = -1.0
+        return m
+
+    def _file(self, f: ReceivedFile) -> None:
+        self.files_received.append(f)
+        if not f.complete:
+            self.diagnostics.health.error("FileIncomplete", f"file {f.name} arrived incomplete", level=Level.WARN)
+            return
+        if not f.name.lower().endswith(IMAGE_SUFFIXES):
+            return
+        import cv2
+        import numpy as np
+
+        img = cv2.imdecode(np.frombuffer(f.path.read_bytes(), np.uint8), cv2.IMREAD_COLOR)
+        if img is None:
+            self.diagnostics.health.error("ImageDecodeError", f"{f.name} is not a decodable image", level=Level.WARN)
+            return
+        msg = Image()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = "bot_" + f.name.split("_", 1)[0]
+        msg.height, msg.width = int(img.shape[0]), int(img.shape[1])
+        msg.encoding, msg.is_bigendian, msg.step = "bgr8", 0, int(img.shape[1] * 3)
+        msg.data = img.tobytes()
+        self.pub_image.publish(msg)
+        self.images_published += 1
+
+    # ---- ROS -> link -------------------------------------------------------------------------
+
+    async def _command(self, make: Any, timeout_s: float) -> CommandResult:
+        timeout = timeout_s if timeout_s > 0 else float(self.params["ack_timeout_s"])
+        counter = self.link.submit(make, timeout)
+        fut: Future = Future()
+        self._waiters[counter] = fut
+        result: CommandResult = await fut
+        return result
+
+    @staticmethod
+    def _timeout_text(res: CommandResult) -> str:
+        return (f"timeout after {res.round_trip_s:.2f} s: no ack from the bot (it may or may not have executed "
+                f"command {res.command.kind.name.lower()} #{res.counter})")
+
+    async def on_upload_plan(self, request: UploadPlan.Request, response: UploadPlan.Response) -> UploadPlan.Response:
+        plan: dict[str, float | int] = {f: getattr(request.plan, f) for f in PLAN_FIELDS}
+        response.expected_checksum = _plan_checksum(plan)
+        res = await self._command(lambda n: PlanUpload(n, plan), request.timeout_s)
+        if res.ack is None:
+            response.accepted, response.message = False, self._timeout_text(res)
+            return response
+        response.accepted, response.message, response.plan_checksum = res.ack.accepted, res.ack.message, \
+            res.ack.plan_checksum
+        if res.ack.accepted and response.expected_checksum and res.ack.plan_checksum != response.expected_checksum:
+            response.accepted = False
+            response.message = (f"bot accepted but its checksum {res.ack.plan_checksum} differs from the plan sent "
+                                f"{response.expected_checksum}")
+        return response
+
+    async def on_arm(self, request: ArmBot.Request, response: ArmBot.Response) -> ArmBot.Response:
+        plan_id = int(request.plan_id)
+
+        def make(n: int) -> Command:
+            return Arm(n, plan_id) if request.arm else Disarm(n, plan_id)
+
+        res = await self._command(make, request.timeout_s)
+        s = self.latest_state
+        if s is not None:
+            response.inhibits.launch_detected = s.launch_detected
+            response.inhibits.free_fall_confirmed = s.free_fall_confirmed
+            response.inhibits.free_fall_duration_s = _finite(s.free_fall_duration_s)
+            response.inhibits.launch_pulse_peak_mps2 = _finite(s.launch_pulse_peak_mps2)
+            response.inhibits.last_safing_reason = s.last_safing_reason
+        if res.ack is None:
+            response.accepted, response.message = False, self._timeout_text(res)
+            response.inhibits.armed = bool(s.armed) if s is not None else False
+            return response
+        response.accepted, response.message = res.ack.accepted, res.ack.message
+        response.inhibits.armed = res.ack.armed
+        response.inhibits.launch_detected = res.ack.launch_detected
+        response.inhibits.free_fall_confirmed = res.ack.free_fall_confirmed
+        return response
+
+    async def on_trim(self, request: SendTrim.Request, response: SendTrim.Response) -> SendTrim.Response:
+        t = request.trim
+
+        def make(n: int) -> Command:
+            return TrimCommand(n, int(t.plan_id), int(t.counter), float(t.ignition_time_s), float(t.trim_s),
+                               float(t.sigma_s), int(t.stamp.sec), int(t.stamp.nanosec))
+
+        res = await self._command(make, request.timeout_s)
+        if res.ack is None:
+            response.accepted, response.message = False, self._timeout_text(res)
+        else:
+            response.accepted, response.message = res.ack.accepted, res.ack.message
+        return response
+
+    # ---- health ------------------------------------------------------------------------------
+
+    def on_health(self) -> None:
+        h = self.diagnostics.health
+        now = self._now_s()
+        heard = self.link.last_heard_s
+        for k, v in sorted(self.link.stats.items()):
+            h.set_value(f"link/{k}", v)
+        for name, apid in (("state", APID_STATE), ("imu", APID_IMU), ("rate", APID_RATE)):
+            h.set_value(f"missing/{name}", self.link.missing(apid))
+        st = self.link.last_status
+        if st is not None:
+            for k, v in sorted(st.commands_rejected.items()):
+                h.set_value(f"bot_rejected/{k}", v)
+            h.set_value("bot_files_pending", st.files_pending)
+        h.set_value("bot_address", f"{self.link.bot_address[0]}:{self.link.bot_address[1]}")
+        h.set_value("images_published", self.images_published)
+        refused = sum(self.link.stats[k] for k in ("crc", "malformed", "forged", "replayed", "unknown_apid"))
+        if heard is None:
+            h.stale("nothing heard from the bot yet")
+        elif now - heard > float(self.params["link_timeout_s"]):
+            h.level, h.message = Level.WARN, f"link silent for {now - heard:.1f} s"
+        elif refused:
+            h.level, h.message = Level.WARN, f"link up; {refused} packets refused (see counters)"
+        else:
+            h.ok(f"link up, last packet {now - heard:.2f} s ago")
+
+    def destroy_node(self) -> None:
+        self.link.close()
+        super().destroy_node()
+
+
+def _plan_checksum(plan: dict[str, float | int]) -> str:
+    """The launcher's checksum of the plan it sends, by the shared plan contract when present."""
+    try:
+        from speer_common.ignition_plan import IgnitionPlan  # type: ignore[import-untyped,import-not-found,unused-ignore]
+    except ImportError:
+        return ""
+    return str(IgnitionPlan(**plan).checksum())  # type: ignore[arg-type,unused-ignore]
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(GroundLinkNode, args)
