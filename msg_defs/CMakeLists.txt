@@ -21,6 +21,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BotTelemetry.msg"
   "msg/ActuatorEvent.msg"
   "msg/IgnitionTrim.msg"
+  "msg/ImuSamples.msg"
+  "msg/LaunchTruth.msg"
   "msg/MissionStep.msg"
   "srv/SelectSite.srv"
   "srv/SolveLaunch.srv"
