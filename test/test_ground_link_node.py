@@ -132,6 +132,7 @@ def test_telemetry_topics_and_image(setup: Any, make_node: Any, spin_until: Any)
     st = got["st"][0]
     assert st.state == 2 and st.plan_id == 7 and st.inhibits.armed and not st.inhibits.launch_detected
     assert st.ignition_time_s == 2.25 and math.isnan(st.time_since_launch_s)
+    assert st.transition_reason == "armed: authenticated arm for plan 7"
     rate, imu = got["imu"][0], got["imu"][1]
     assert rate.angular_velocity.z == 9.4 and rate.linear_acceleration_covariance[0] == -1.0
     assert imu.linear_acceleration.z == 9.81 and imu.header.frame_id == "bot"

@@ -17,3 +17,4 @@ float64 time_since_launch_s      # s since separation as the bot detects it (its
 float64 measured_launch_speed_mps  # m/s, integrated from the launch pulse (NaN before launch)
 float64 ignition_time_s          # s after separation, corrected ignition time in force
 float64 spin_rate_radps          # rad/s, |gyro| magnitude
+string transition_reason           # why the bot entered this state, in its words ("" before any transition)

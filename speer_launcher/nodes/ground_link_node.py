@@ -181,8 +181,7 @@ class GroundLinkNode(Node):
         m.measured_launch_speed_mps = _finite(s.measured_launch_speed_mps)
         m.ignition_time_s = _finite(s.ignition_time_s)
         m.spin_rate_radps = _finite(s.spin_rate_radps)
-        if hasattr(m, "reason"):
-            m.reason = s.transition_reason
+        m.transition_reason = s.transition_reason
         return m
 
     @staticmethod
