@@ -179,3 +179,39 @@ def test_file_delivery_byte_exact_and_store_first(tmp_path: Path) -> None:
     assert names["cam0_000001.jpg"].path.read_bytes() == jpg.read_bytes()
     run(bot, ground, lambda: bot.files_pending == 0 and bot.stats["files_delivered"] == 2, timeout_s=10)
     assert (tmp_path / "store" / "delivered.txt").read_text().split() == ["cam0_000001.jpg", "flight.log"]
+
+
+def test_inactivity_timeout_restarts_the_file_after_a_long_outage(tmp_path: Path) -> None:
+    """cfdppy has no inactivity timeout: ours abandons a transaction silent for longer than it on
+    both ends, and the sender sends the stored file again as a new transaction."""
+    from speer_sim.emulators.udp_relay import Faults, UdpRelay
+
+    cfdp = CfdpConfig(ack_interval_s=0.2, nak_interval_s=0.2, inactivity_timeout_s=1.0)
+    ground = GroundLink(KEY, GroundLinkConfig(tmp_path / "down", bind_host="127.0.0.1", bind_port=0, cfdp=cfdp))
+    relay = UdpRelay(("127.0.0.1", ground.local_port), faults=Faults()).start()
+    host, port = relay.bot_side_address
+    bot = BotLink(KEY, BotLinkConfig(tmp_path / "store", bind_host="127.0.0.1", bind_port=0, ground_host=host,
+                                     ground_port=port, heartbeat_period_s=0.2, cfdp=cfdp,
+                                     repair_rate_bytes_per_s=100_000))
+    ground.bot_address = relay.ground_side_address
+    blob = np.random.default_rng(2).bytes(60_000)
+    try:
+        bot.store_file("flight.log", blob)
+        run(bot, ground, lambda: bot.files.handler.progress > 10_000, timeout_s=10)
+        relay.faults.outage = True
+        t0 = time.monotonic()
+        run(bot, ground, lambda: time.monotonic() - t0 > 2.0, timeout_s=10)
+        assert bot.stats["cfdp_inactivity_timeouts"] >= 1 and ground.stats["cfdp_inactivity_timeouts"] >= 1
+        relay.faults.outage = False
+        files: list[object] = []
+        deadline = time.monotonic() + 20
+        while not files:
+            assert time.monotonic() < deadline, (dict(bot.stats), dict(ground.stats))
+            bot.poll()
+            files += [f for f in ground.poll().files if f.complete]
+            time.sleep(0.002)
+        assert (tmp_path / "down" / "flight.log").read_bytes() == blob
+    finally:
+        bot.close()
+        ground.close()
+        relay.close()

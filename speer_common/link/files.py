@@ -9,7 +9,8 @@ practically unlimited, so an outage of any length ends in repair, not in a fault
 
 What cfdppy leaves to us (ENVIRONMENT.md), done here:
 - An inactivity timeout on both ends: a transaction that hears nothing from its peer for
-  `inactivity_timeout_s` is abandoned; the sender puts the file back at the head of its queue
+  `inactivity_timeout_s` (the sender counts only while it waits for an ACK or Finished, not while
+  it is still sending a long file) is abandoned; the sender puts the file back at the head of its queue
   and sends it again as a new transaction (files are stored on the bot first, so nothing is lost),
   the receiver drops its partial state so the next transaction can start.
 - Transaction identity: cfdppy's destination feeds a PDU of another transaction into the current
@@ -50,6 +51,7 @@ from cfdppy.exceptions import (
 from cfdppy.handler.dest import DestHandler, acknowledge_inactive_eof_pdu
 from cfdppy.handler.dest import TransactionStep as DestStep
 from cfdppy.handler.source import SourceHandler
+from cfdppy.handler.source import TransactionStep as SourceStep
 from cfdppy.mib import (
     CheckTimerProvider,
     DefaultFaultHandlerBase,
@@ -290,6 +292,8 @@ class FileSender:
         """Advance timers, start the next file, release PDUs up to about `budget_bytes` of them
         (a NAK's retransmissions come out of cfdppy at once; they leave here at the budget's pace)."""
         now = self.clock()
+        if self._out or self.handler.step not in (SourceStep.WAITING_FOR_EOF_ACK, SourceStep.WAITING_FOR_FINISHED):
+            self._last_heard = now  # still sending: silence only counts while we wait for the peer
         if self.handler.state != CfdpState.IDLE and now - self._last_heard > self.cfg.inactivity_timeout_s:
             self.counts["cfdp_inactivity_timeouts"] += 1
             self.handler.reset()
