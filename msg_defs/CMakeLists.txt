@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BotTelemetry.msg"
   "msg/ActuatorEvent.msg"
   "msg/IgnitionTrim.msg"
+  "msg/ExitSpeed.msg"
   "msg/ImuSamples.msg"
   "msg/LaunchTruth.msg"
   "msg/MissionStep.msg"
