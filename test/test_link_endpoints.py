@@ -161,6 +161,15 @@ def test_telemetry_exactly_once_with_tail_gap_repaired(tmp_path: Path) -> None:
 
 def test_file_delivery_byte_exact_and_store_first(tmp_path: Path) -> None:
     bot, ground = make_pair(tmp_path)
+    cfdp_sent: list[bytes] = []
+    real_send = bot._send
+
+    def capture(raw: bytes, to: object = None) -> None:
+        if packets.unframe(raw).apid == packets.APID_CFDP:
+            cfdp_sent.append(raw)
+        real_send(raw)
+
+    bot._send = capture  # type: ignore[method-assign,assignment]
     rng = np.random.default_rng(4)
     img = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
     jpg = bot.store_jpeg("cam0_000001.jpg", img)
@@ -179,6 +188,12 @@ def test_file_delivery_byte_exact_and_store_first(tmp_path: Path) -> None:
     assert names["cam0_000001.jpg"].path.read_bytes() == jpg.read_bytes()
     run(bot, ground, lambda: bot.files_pending == 0 and bot.stats["files_delivered"] == 2, timeout_s=10)
     assert (tmp_path / "store" / "delivered.txt").read_text().split() == ["cam0_000001.jpg", "flight.log"]
+    # The whole of both transactions again, late (a relay that duplicates): dropped, no second file.
+    for raw in cfdp_sent:
+        bot.sock.sendto(raw, ("127.0.0.1", ground.local_port))
+    run(bot, ground, lambda: ground.stats["cfdp_stale_pdu"] >= len(cfdp_sent) // 2, timeout_s=10)
+    again = [f for _ in range(50) for f in ground.poll().files]
+    assert again == [] and ground.stats["files_received"] == 2
 
 
 def test_inactivity_timeout_restarts_the_file_after_a_long_outage(tmp_path: Path) -> None:

@@ -378,10 +378,10 @@ class FileReceiver:
         if tid in self._done:
             if isinstance(pdu, EofPdu):
                 self._out.append(bytes(acknowledge_inactive_eof_pdu(pdu, TransactionStatus.TERMINATED).pack()))
-            if not (current == tid and self.handler.step == DestStep.WAITING_FOR_FINISHED_ACK):
+            if not (current is not None and current == tid and self.handler.step == DestStep.WAITING_FOR_FINISHED_ACK):
                 self.counts["cfdp_stale_pdu"] += 1
                 return
-        elif busy and tid != current:
+        elif busy and current is not None and tid != current:
             # The sender moved on: the current transaction is over for it.
             self.counts["cfdp_superseded"] += 1
             self.handler.reset()
