@@ -31,6 +31,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ArmBot.srv"
   "srv/SendTrim.srv"
   "srv/RayCast.srv"
+  "srv/SetElevation.srv"
+  "srv/SetTilt.srv"
   "action/Preload.action"
   "action/SpinUp.action"
   "action/LaunchBot.action"
