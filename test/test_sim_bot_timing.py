@@ -1,5 +1,6 @@
-"""The bot's IMU-timed clock (bot_timing.py): launch and tube exit detected from sampled, noisy,
-clipped specific force; the ignition counts from the detected exit."""
+"""The bot's IMU-timed clock in Monte Carlo: the real flight core (speer_bot.flight) flown on each
+run's sampled, noisy, clipped specific force (campaign/bot_flight.py); the ignition counts from the
+exit it detects."""
 
 from __future__ import annotations
 
@@ -12,27 +13,40 @@ import yaml
 
 from speer_common.config_files import scenario_path
 from speer_sim.campaign import montecarlo as mc
+from speer_sim.campaign.bot_flight import CoreRuns, fly_cores
 from speer_sim.dynamics.spring_launch import launch
 from speer_sim.world import scenario
-from speer_sim.world.bot_timing import BotTimingParams, LaunchDetection, detect_launch, ignition_after_exit_s
+from speer_sim.world.bot_timing import BotTimingParams, ignition_after_exit_s
 from speer_sim.world.noise import NoiseModel
 
 THETA = math.radians(49.0)
 
 
-def _detect(
-    n: int, odr: float, compression: float = 0.058, bias_mps2: float = 0.0, phase: np.ndarray | None = None
-) -> tuple[LaunchDetection, np.ndarray]:
+@pytest.fixture(scope="module")
+def plan():  # type: ignore[no-untyped-def]
+    sc = scenario.load("test_pit_40m")
+    r, el = mc.measure(sc, mc.Draws.none(1))
+    p = mc.plan_all(sc, r, el, "finite", None, 1)[0]
+    assert p is not None and p.feasible
+    return p
+
+
+def _fly(
+    plan,
+    n: int,
+    odr: float,
+    compression: float = 0.058,
+    phase: np.ndarray | None = None,
+    spin: float = 3.82,  # type: ignore[no-untyped-def]
+) -> tuple[CoreRuns, np.ndarray]:
     sc = scenario.load("test_pit_40m")
     tr = sc.truth
     x = np.full(n, compression)
     st = launch(tr.spring(), x, np.full(n, 0.92), THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
     q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-    w_b = np.tile([0.0, 1.5, 3.0], (n, 1))
+    w_b = np.tile([0.0, 0.0, spin], (n, 1))
     ph = np.linspace(0.0, 1.0, n, endpoint=False) if phase is None else phase
-    bias = np.zeros((n, 3))
-    bias[:, 2] = bias_mps2
-    det = detect_launch(
+    runs = fly_cores(
         st,
         np.full(n, THETA),
         0.0,
@@ -42,60 +56,98 @@ def _detect(
         BotTimingParams(odr_hz=odr),
         NoiseModel(),
         ph,
-        bias,
+        np.zeros((n, 3)),
         np.random.default_rng(4),
+        [plan] * n,
+        workers=1,
     )
-    return det, st.stroke_time_s
+    return runs, st.stroke_time_s
 
 
-def test_the_bot_clock_starts_at_the_detected_tube_exit() -> None:
-    """Over all sample phases the detected exit lies within one sample period after the instant the
-    push falls through the exit threshold, itself a little before the true separation."""
-    det, stroke = _detect(400, 1660.0)
-    assert det.launch_detected.all()
+def test_the_bot_clock_starts_at_the_detected_tube_exit(plan) -> None:  # type: ignore[no-untyped-def]
+    """Over all sample phases the core's exit (the pulse's falling edge extrapolated to zero) lies
+    within a fraction of a period of the true separation, and it fires within half a period of its
+    own exit + plan time."""
+    runs, stroke = _fly(plan, 200, 1660.0)
+    det = runs.detection
+    assert det.launch_detected.all(), set(runs.reason)
     e = det.exit_error_s * 1e3
-    assert e.min() > -1.0 and e.max() < 0.0  # threshold crossing ~0.8 ms before separation, <= 0.6 ms grid
-    assert e.max() - e.min() == pytest.approx(1e3 / 1660.0, rel=0.05)
-    assert np.std(e) == pytest.approx(1e3 / 1660.0 / math.sqrt(12.0), rel=0.1)  # uniform sample phase
+    assert e.min() > -0.3 and e.max() < 0.1
+    assert det.firing_error_s is not None and np.abs(det.firing_error_s).max() <= 0.5 / 1660.0 + 1e-12
     # the bot measured the stroke (launch start to exit), it did not assume it
     assert np.allclose(det.stroke_measured_s, stroke, atol=2.0 / 1660.0)
+    assert np.allclose(runs.ignition_s, plan.ignition_time_s + det.exit_error_s + det.firing_error_s, atol=1e-12)
 
 
-def test_a_slower_odr_doubles_the_clock_spread() -> None:
-    fast, _ = _detect(400, 1660.0)
-    slow, _ = _detect(400, 833.0)
-    assert np.std(slow.exit_error_s) == pytest.approx(2.0 * np.std(fast.exit_error_s), rel=0.1)
+def test_a_slower_odr_doubles_the_firing_spread(plan) -> None:  # type: ignore[no-untyped-def]
+    """The core fires at a sample: uniform over a period around the instant, so the spread doubles
+    when the period does."""
+    fast, _ = _fly(plan, 200, 1660.0)
+    slow, _ = _fly(plan, 200, 833.0)
+    sf, ss = np.std(fast.detection.firing_error_s), np.std(slow.detection.firing_error_s)  # type: ignore[arg-type]
+    assert sf == pytest.approx(1.0 / 1660.0 / math.sqrt(12.0), rel=0.2)
+    assert ss == pytest.approx(2.0 * sf, rel=0.2)
 
 
-def test_accelerometer_bias_moves_the_exit_crossing() -> None:
-    """A bias against the push lowers |f|: it falls through the exit threshold earlier."""
-    ph = np.full(1, 0.3)
-    nominal, _ = _detect(1, 1660.0, phase=ph)
-    biased, _ = _detect(1, 1660.0, phase=ph, bias_mps2=-8.0)
-    assert biased.exit_error_s[0] < nominal.exit_error_s[0]
-
-
-def test_a_stroke_too_weak_to_detect_never_ignites() -> None:
-    det, _ = _detect(3, 1660.0, compression=0.004)
-    assert not det.launch_detected.any()
-    t = ignition_after_exit_s(np.full(3, 8.0), det)
+def test_a_stroke_too_weak_to_be_a_launch_never_ignites(plan) -> None:  # type: ignore[no-untyped-def]
+    runs, _ = _fly(plan, 3, 1660.0, compression=0.01)
+    assert not runs.detection.launch_detected.any()
+    assert np.isnan(runs.ignition_s).all()
+    t = ignition_after_exit_s(np.full(3, 8.0), runs.detection)
     assert np.isnan(t).all()
 
 
-def test_ignition_counts_from_the_detected_exit_plus_the_correction_hook() -> None:
-    det, _ = _detect(4, 1660.0)
-    t = ignition_after_exit_s(np.full(4, 8.0), det)
-    assert np.allclose(t, 8.0 + det.exit_error_s)
-    corrected = ignition_after_exit_s(np.full(4, 8.0), det, lambda d: np.full(4, 0.002))
+def test_a_wrong_spin_never_ignites(plan) -> None:  # type: ignore[no-untyped-def]
+    runs, _ = _fly(plan, 2, 1660.0, spin=2.0)
+    assert np.isnan(runs.ignition_s).all() and runs.final_state == ["SAFED", "SAFED"]
+    assert all("spin" in r for r in runs.reason)
+
+
+def test_ignition_counts_from_the_detected_exit_plus_the_correction_hook(plan) -> None:  # type: ignore[no-untyped-def]
+    runs, _ = _fly(plan, 4, 1660.0)
+    det = runs.detection
+    t = ignition_after_exit_s(np.full(4, plan.ignition_time_s), det)
+    np.testing.assert_allclose(t, runs.ignition_s, atol=1e-12)
+    corrected = ignition_after_exit_s(np.full(4, plan.ignition_time_s), det, lambda d: np.full(4, 0.002))
     assert np.allclose(corrected, t + 0.002)
+
+
+def test_a_trim_reaches_the_core_and_moves_the_ignition(plan) -> None:  # type: ignore[no-untyped-def]
+    sc = scenario.load("test_pit_40m")
+    tr = sc.truth
+    st = launch(
+        tr.spring(), np.full(2, 0.058), np.full(2, 0.92), THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True
+    )
+    args = (
+        st,
+        np.full(2, THETA),
+        0.0,
+        np.tile([1.0, 0, 0, 0], (2, 1)),
+        np.tile([0, 0, 3.82], (2, 1)),
+        sc.gravity_mps2,
+        BotTimingParams(),
+        NoiseModel(),
+        np.array([0.2, 0.7]),
+        np.zeros((2, 3)),
+    )
+    plain = fly_cores(*args, np.random.default_rng(1), [plan] * 2, workers=1)
+    trimmed = fly_cores(
+        *args,
+        np.random.default_rng(1),
+        [plan] * 2,
+        workers=1,
+        trim_ignition_s=np.array([plan.ignition_time_s + 0.1, np.nan]),
+    )
+    assert abs(trimmed.ignition_s[0] - plain.ignition_s[0] - 0.1) <= 1.0 / 1660.0
+    assert trimmed.ignition_s[1] == plain.ignition_s[1]
 
 
 def test_monte_carlo_reports_the_bot_clock() -> None:
     s = mc.summary(mc.run("test_pit_40m", 64, seed=7, workers=1, with_baseline=False))
     c = s["bot_clock"]
     assert c["odr_hz"] == 1660.0 and c["launch_not_detected"] == 0
-    assert -1.0 < c["error_ms"]["min"] <= c["error_ms"]["mean"] <= c["error_ms"]["max"] < 0.2
-    assert 0.1 < c["error_ms"]["sigma"] < 0.3
+    assert -0.4 < c["error_ms"]["min"] <= c["error_ms"]["mean"] <= c["error_ms"]["max"] < 0.2
+    assert 0.0 < c["error_ms"]["sigma"] < 0.2
 
 
 @pytest.mark.parametrize(

@@ -32,7 +32,8 @@ def _quiet(n: int) -> mc.Draws:
 def _perfect_clock(det: LaunchDetection) -> np.ndarray:
     """Through the bot's correction hook: ignite exactly the plan's time after the true tube exit
     (for the tests of plan against physics; the bot's own clock reads ~0.6 ms early, see below)."""
-    return -det.exit_error_s
+    assert det.firing_error_s is not None
+    return -(det.exit_error_s + det.firing_error_s)
 
 
 @pytest.fixture(scope="module")
@@ -264,7 +265,9 @@ def test_a_solver_told_the_wrong_bot_mass_lands_hard(calibrated) -> None:  # typ
         plans = mc.plan_all(sc, r, el, "finite", angle, 1, launcher=cal, bot=BotParams(mass_kg=mass))
         assert plans[0] is not None and plans[0].feasible and plans[0].bot_mass_kg == mass
         flown[mass] = float(mc.fly_plans(sc, plans, _quiet(1)).touchdown_speed_mps[0])
-    assert flown[1.0] < 0.2
+    # right mass: 0.07 m/s on a perfect clock; the bot's core fires at the sample nearest its
+    # instant (within half a period, 0.3 ms), which this knife-edge plan turns into <= 0.3 m/s
+    assert flown[1.0] < 0.35
     assert flown[0.9] > 2.0
 
 
@@ -419,15 +422,16 @@ def test_a_bot_missing_its_launch_coasts_unlit_and_fails(nominal, monkeypatch: p
     ballistically, counts as failed and has no landing error; run 0 flies as if alone."""
     sc, plans = nominal
     alone = mc.fly_plans(sc, plans, _quiet(1))
-    real = mc.detect_launch
+    real = mc.fly_cores
 
     def miss_run_1(*args, **kwargs):  # type: ignore[no-untyped-def]
-        det = real(*args, **kwargs)
+        runs = real(*args, **kwargs)
+        det = runs.detection
         det.launch_detected[1] = False
         det.exit_error_s[1] = det.stroke_measured_s[1] = np.nan
-        return det
+        return runs
 
-    monkeypatch.setattr(mc, "detect_launch", miss_run_1)
+    monkeypatch.setattr(mc, "fly_cores", miss_run_1)
     b = mc.fly_plans(sc, plans * 2, _quiet(2))
     assert b.touchdown_speed_mps[0] == alone.touchdown_speed_mps[0]
     assert b.landing_error_m[0] == alone.landing_error_m[0]

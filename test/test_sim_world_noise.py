@@ -51,7 +51,8 @@ def _fly_in_world(sc: scenario.Scenario, plan: Any, ignition_after_exit_s: float
 
 
 def _perfect_clock(det: LaunchDetection) -> np.ndarray:
-    return -det.exit_error_s
+    assert det.firing_error_s is not None
+    return -(det.exit_error_s + det.firing_error_s)
 
 
 def _touchdown(w: SimWorld) -> tuple[float, np.ndarray]:
@@ -77,12 +78,13 @@ def test_noise_free_world_lands_where_and_as_the_noise_free_monte_carlo(nominal,
 
 
 def test_the_bot_clock_is_the_rest_of_the_gap(nominal) -> None:  # type: ignore[no-untyped-def]
-    """Monte Carlo's default bot ignites on its own IMU clock (~0.6 ms early, bot_timing.py); fed
-    that ignition time, the noise-free world lands as that Monte Carlo run does too."""
+    """Monte Carlo's default bot ignites on its own IMU clock (the real flight core: its detected
+    exit plus the plan, at the nearest sample, bot_flight.py); fed that ignition time, the
+    noise-free world lands as that Monte Carlo run does too."""
     sc, plan = nominal
     b = mc.fly_plans(sc, [plan], mc.Draws.none(1))
     t_ign = float(b.result.ignition_s[0])
-    assert t_ign == pytest.approx(plan.ignition_time_s + b.clock_error_s[0], abs=1e-12)
+    assert t_ign == pytest.approx(plan.ignition_time_s + b.clock_error_s[0], abs=0.5 / 1660.0 + 1e-9)
     speed, p = _touchdown(_fly_in_world(sc, plan, t_ign, noise=False))
     assert speed == pytest.approx(b.touchdown_speed_mps[0], abs=SPEED_TOL_MPS)
     np.testing.assert_allclose(p, b.result.p[0], atol=POINT_TOL_M)

@@ -16,6 +16,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "envelope": ("speer_launcher.cli.envelope", "deepest reachable floor for a motor"),
     "montecarlo": ("speer_sim.campaign.cli_montecarlo", "plan-and-fly Monte Carlo on a scenario"),
     "sim": ("speer_sim.campaign.cli_mission", "run a whole simulated mission and print its report"),
+    "bot-replay": ("speer_bot.cli_replay", "run the bot's flight core on a recorded IMU log and a plan"),
 }
 
 

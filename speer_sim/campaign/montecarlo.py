@@ -28,6 +28,7 @@ from speer_common.paths import config_dir
 from speer_common.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim.campaign import baseline
+from speer_sim.campaign.bot_flight import fly_cores
 from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
 from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain, loading_attitude
@@ -35,7 +36,7 @@ from speer_sim.dynamics.spring_launch import launch
 from speer_sim.sensors.imu_model import G0
 from speer_sim.sensors.raycast import cast
 from speer_sim.world import scenario
-from speer_sim.world.bot_timing import BotTimingParams, IgnitionCorrection, detect_launch, ignition_after_exit_s
+from speer_sim.world.bot_timing import BotTimingParams, IgnitionCorrection, ignition_after_exit_s
 from speer_sim.world.truth import Truth
 
 FloatArray = NDArray[np.float64]
@@ -308,8 +309,8 @@ def fly_plans(
 ) -> FlownBatch:
     """Fly every feasible plan in the true world (truth: default the scenario's); infeasible runs
     fly nothing and count as failed. Only the plan's commands are read, never its bot or launcher.
-    The bot ignites on its own IMU-detected clock (bot_timing.py; timing: default the scenario's;
-    correction: the bot issue's launch-speed correction hook, none by default)."""
+    The bot's real flight core flies each run on its simulated IMU (bot_flight.py; timing: default
+    the scenario's; correction: seconds added to each run's ignition, none by default)."""
     tr = truth if truth is not None else sc.truth
     bt = timing if timing is not None else sc.bot_timing
     lt = tr.launcher
@@ -348,9 +349,9 @@ def fly_plans(
     q0 = quat_mul(q0, quat_exp(w_b * d.release_err_s[idx][:, None]))
     state = BodyState(p=np.zeros((m, 3)), v=dirn * v0[:, None], q=q0, w_b=w_b, m=mass.copy())
     rng_imu = np.random.default_rng(d.imu_seed)
-    det = detect_launch(
-        stroke, theta, az, q0, w_b, sc.gravity_mps2, bt, sc.noise, d.imu_phase[idx], d.accel_bias_mps2[idx], rng_imu
-    )
+    det = fly_cores(
+        stroke, theta, az, q0, w_b, sc.gravity_mps2, bt, sc.noise, d.imu_phase[idx], d.accel_bias_mps2[idx], rng_imu, ps
+    ).detection
     t_ign = ignition_after_exit_s(np.array([p.ignition_time_s for p in ps]), det, correction)
     # a bot that never detects its launch never ignites (inhibit): it coasts, motor unlit, and
     # counts as failed (no touchdown speed, no landing error)

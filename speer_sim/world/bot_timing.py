@@ -1,10 +1,12 @@
-"""When the bot ignites: its IMU-timed clock (stand-in for the speer_bot flight core).
+"""The bot's IMU timing parameters (scenario `bot_timing:`) and what Monte Carlo records of its clock.
 
 DESIGN "The bot's flight": the bot has no link to the launcher's clock; it starts its own at the
-launch it detects on its LSM6DSOX and ignites the planned time after that. This module models just
-that timing, vectorised over Monte Carlo runs, until the bot flight core of a later issue (speer_bot)
-replaces it; the launch-speed correction of the ignition time belongs to that issue and has a hook
-here (`IgnitionCorrection`), zero by default.
+launch it detects on its LSM6DSOX and ignites the planned time after that. The detection itself is
+the real flight core (speer_bot.flight.core), flown per run by speer_sim/campaign/bot_flight.py;
+this module keeps the scenario's parameters for it and the per-run record (LaunchDetection), plus
+a correction hook (`IgnitionCorrection`, zero by default) tests use to fly a perfect clock.
+The model below was the stand-in's; the core follows it, except that it extrapolates the pulse's
+falling edge to zero instead of taking the first sample below the exit threshold (core.py).
 
 Model, per run:
 - The IMU samples at `odr_hz` on its own free-running clock: the first sample's phase relative to
@@ -25,17 +27,13 @@ Model, per run:
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.dynamics.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
-from speer_sim.dynamics.spring_launch import LaunchResult
-from speer_sim.sensors.imu_model import G0, ImuModel, ImuSpec, in_tube_specific_force
-from speer_sim.world.noise import NoiseModel
+from speer_sim.sensors.imu_model import G0, ImuSpec
 
 FloatArray = NDArray[np.float64]
 ODR_CODES_HZ = (12.5, 26.0, 52.0, 104.0, 208.0, 416.0, 833.0, 1660.0, 3330.0, 6660.0)  # CTRL1_XL
@@ -77,72 +75,23 @@ class LaunchDetection:
     launch_detected: NDArray[np.bool_]
     exit_error_s: FloatArray  # detected tube exit - true separation (> 0: the bot's clock is late)
     stroke_measured_s: FloatArray  # detected exit - detected launch (what the bot saw of the stroke)
+    # firing sample - (detected exit + ignition time): the core fires at a sample, within half a period
+    firing_error_s: FloatArray | None = None
 
 
 # The launch-speed correction of the bot issue: detection -> seconds added to the plan's ignition.
 IgnitionCorrection = Callable[[LaunchDetection], FloatArray]
 
 
-def detect_launch(
-    stroke: LaunchResult,
-    launch_angle_rad: FloatArray,
-    azimuth_rad: float,
-    q_exit: FloatArray,
-    w_b: FloatArray,
-    gravity_mps2: float,
-    params: BotTimingParams,
-    noise: NoiseModel,
-    sample_phase: FloatArray,
-    accel_bias_mps2: FloatArray,
-    rng: np.random.Generator,
-) -> LaunchDetection:
-    """Sample each run's stroke (record_pulse=True) as the bot's IMU does and find its time zero.
-
-    q_exit, w_b: attitude at separation and body rate (N, 4), (N, 3); sample_phase in [0, 1) and
-    accel_bias_mps2 (N, 3) drawn per run."""
-    n = stroke.speed_mps.size
-    if stroke.pulse_t_s.size < 2:
-        raise ValueError("detect_launch needs the stroke's pulse (launch(..., record_pulse=True))")
-    t_sep = stroke.stroke_time_s
-    dt = 1.0 / params.odr_hz
-    k = np.arange(-2, math.ceil(float(np.max(t_sep)) / dt) + 3)
-    tau = (sample_phase[:, None] + k[None, :]) * dt  # (N, S) since the latch opened
-    h = float(stroke.pulse_t_s[1] - stroke.pulse_t_s[0])
-    kk = stroke.pulse_t_s.size
-    x = np.clip(tau / h, 0.0, kk - 1.0)
-    j = np.minimum(x.astype(np.intp), kk - 2)
-    u = x - j
-    pa = stroke.pulse_accel_mps2
-    push = (1.0 - u) * np.take_along_axis(pa, j, axis=1) + u * np.take_along_axis(pa, j + 1, axis=1)
-    th = np.asarray(launch_angle_rad, dtype=float)
-    up = np.array([0.0, 0.0, gravity_mps2])
-    in_tube = (tau >= 0.0) & (tau < t_sep[:, None])
-    f_tube = in_tube_specific_force(push, th[:, None], azimuth_rad, gravity_mps2)  # (N, S, 3)
-    f_in = np.where(in_tube[..., None], f_tube, 0.0)
-    f_in = np.where((tau < 0.0)[..., None], up, f_in)
-    q = quat_mul(q_exit[:, None, :], quat_exp(w_b[:, None, :] * (tau - t_sep[:, None])[..., None]))
-    f_b = quat_rotate(quat_conj(q), f_in)
-    imu = ImuModel(ImuSpec(odr_hz=params.odr_hz), noise, accel_bias_mps2[:, None, :], np.zeros((n, 1, 3)))
-    a, _g, _ac, _gc = imu.measure(f_b, np.zeros_like(f_b), rng)
-    mag = np.linalg.norm(a, axis=-1)
-    above = mag > params.launch_threshold_mps2
-    detected = above.any(axis=1)
-    first = np.argmax(above, axis=1)
-    after = (mag < params.exit_threshold_mps2) & (np.arange(k.size)[None, :] > first[:, None])
-    exited = detected & after.any(axis=1)
-    last = np.argmax(after, axis=1)
-    rows = np.arange(n)
-    t_launch = np.where(detected, tau[rows, first], np.nan)
-    t_exit = np.where(exited, tau[rows, last], np.nan)
-    return LaunchDetection(exited, t_exit - t_sep, t_exit - t_launch)
-
-
 def ignition_after_exit_s(
     plan_ignition_s: FloatArray, detection: LaunchDetection, correction: IgnitionCorrection | None = None
 ) -> FloatArray:
     """True flight time (since separation) at which the bot ignites: its detected tube exit plus the
-    plan's ignition time, plus the bot issue's correction (None: none). NaN: never ignites."""
+    plan's ignition time plus the firing sample's offset, plus a correction (None: none). NaN:
+    never ignites."""
     t = detection.exit_error_s + np.asarray(plan_ignition_s, dtype=float)
+    if detection.firing_error_s is not None:
+        t = t + detection.firing_error_s
     if correction is not None:
         t = t + correction(detection)
     return np.where(detection.launch_detected, t, np.nan)
