@@ -125,7 +125,7 @@ def _text(r: dict[str, Any]) -> str:
         ts = "      -     " if tr["t_s"] is None else f"{tr['t_s']:12.6f}"
         lines.append(f"{ts}  {tr['from']:>11} -> {tr['to']:<11} {tr['reason']}")
     for ev in r["inhibit_events"]:
-        lines.append(f"{ev['t_s']:12.6f}  inhibit {ev['inhibit']} cleared: {ev['reason']}")
+        lines.append(f"{ev['t_s']:12.6f}  [{ev['inhibit']}] {ev['reason']}")
     if r["ignite_at_s"] is not None:
         lines.append(f"ignite_at_s {r['ignite_at_s']:.6f}")
     else:

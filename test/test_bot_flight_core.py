@@ -110,7 +110,7 @@ def test_a_real_launch_without_arming_never_fires(nominal) -> None:  # type: ign
     f = imu_log.fly(sc, sol, plan, seed=1, armed=False)
     assert f.ignition is None and f.world.ignite_t is None
     assert f.core.state == State.SAFED
-    assert "not armed" in f.core.last_safing_reason
+    assert "flying unarmed" in f.core.last_safing_reason
     assert f.core.held_inhibit() is not None and f.core.held_inhibit().startswith("safed")  # type: ignore[union-attr]
 
 

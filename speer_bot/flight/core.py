@@ -148,7 +148,7 @@ class FlightCore:
         self.free_fall_confirmed = False
         self.last_safing_reason = ""
         self.log: list[Transition] = []
-        self.inhibit_log: list[tuple[float, str, str]] = []  # (t_s, inhibit, what happened)
+        self.inhibit_log: list[tuple[float, str, str]] = []  # (t_s, inhibit or event, what happened)
         self.counters: dict[str, int] = {
             "samples": 0,
             "blocks_refused": 0,
@@ -159,7 +159,9 @@ class FlightCore:
             "plans_refused": 0,
             "arms_refused": 0,
             "clipped_samples": 0,
+            "pulses_while_unarmed": 0,
         }
+        self._unarmed_exit_t = math.nan  # a plausible pulse while not armed: watching for free fall
         self.trims = TrimCounters()
         self.last_t = math.nan
         self._prev = np.full(6, np.nan)  # last sample (accel, gyro) for stuck detection
@@ -373,6 +375,10 @@ class FlightCore:
         thr = self.plan.launch_accel_threshold_mps2 if self.plan is not None else 50.0
         start = _first(((amag > thr) | clip) & finite, i)
         k_fault = _first(fault, i)
+        if math.isfinite(self._unarmed_exit_t):
+            k = self._unarmed_flight(i, t, amag, finite, min(start, k_fault))
+            if k is not None:
+                return k
         end = min(start, k_fault)
         self._calibrate(a[i:end], g[i:end], clip[i:end] | ~finite[i:end])
         if k_fault < start:
@@ -389,6 +395,27 @@ class FlightCore:
             if self.state == State.ARMED:
                 self._go(State.LAUNCHED, f"acceleration pulse: |f| {amag[start]:.1f} > {thr:g} m/s^2", float(t[start]))
         return start
+
+    def _unarmed_flight(self, i: int, t: FloatArray, amag: FloatArray, finite: BoolArray, stop: int) -> int | None:
+        """After a plausible pulse while not armed: free fall held for min_free_fall_s means the bot
+        is flying unarmed (SAFED for good, returns the index after); anything else first (a shock
+        on the rover that only looked like a stroke) drops the suspicion. None: keep going."""
+        assert self.plan is not None
+        n = t.size
+        bad = ~finite | (amag >= self.plan.free_fall_threshold_mps2)
+        bad[: int(np.searchsorted(t, self._unarmed_exit_t, side="right"))] = False
+        runs = _run_lengths(bad, 0) if bad.any() else np.zeros(n, dtype=np.intp)
+        k_bad = min(_first(runs > self.cfg.glitch_tolerance_samples, i), stop)
+        k_conf = max(i, int(np.searchsorted(t, self._unarmed_exit_t + self.plan.min_free_fall_s, side="left")))
+        if k_conf < k_bad and k_conf < n:
+            self._unarmed_exit_t = math.nan
+            self._safe(
+                f"flying unarmed: free fall {self.plan.min_free_fall_s:g} s after a launch pulse", float(t[k_conf])
+            )
+            return k_conf + 1
+        if k_bad < n:
+            self._unarmed_exit_t = math.nan
+        return None
 
     def _fault_text(self, k: int, t: FloatArray) -> str:
         return f"stuck, non-finite or missing samples at {t[k]:.4f} s"
@@ -482,8 +509,13 @@ class FlightCore:
             self._pulse = None
             return k + 1
         self._pulse = None
-        if self.state != State.LAUNCHED:
-            self._safe(f"launch pulse ({dur * 1e3:.1f} ms, {p.dv:.2f} m/s) while not armed", tk)
+        if self.state != State.LAUNCHED:  # not armed: a launch only if free fall follows
+            self.counters["pulses_while_unarmed"] += 1
+            if self.plan is not None:
+                self._unarmed_exit_t = self._exit_instant(p, tk)
+                self._note(
+                    tk, "unarmed_pulse", f"launch-like pulse ({dur * 1e3:.1f} ms, {p.dv:.2f} m/s) while not armed"
+                )
             return k + 1
         self.exit_t = self._exit_instant(p, tk)
         self.launch_detected = True
