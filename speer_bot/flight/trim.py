@@ -48,7 +48,10 @@ def judge_trim(
         kind = "invalid"
     elif abs(new_ignition_s - planned_ignition_s) > policy.max_abs_trim_s:
         kind = "out_of_bounds"
-    elif now_since_separation_s >= min(planned_ignition_s, new_ignition_s) - policy.deadline_before_ignition_s:
+    elif (
+        now_since_separation_s > planned_ignition_s - policy.deadline_before_ignition_s
+        or new_ignition_s <= now_since_separation_s
+    ):
         kind = "late"
     else:
         kind = "refused"
