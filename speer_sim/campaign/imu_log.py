@@ -63,6 +63,28 @@ def _sample_times(t0: float, t1: float, odr_hz: float, phase: float) -> FloatArr
     return np.asarray(t0 + (phase + k) / odr_hz, dtype=np.float64)
 
 
+def launched_world(
+    sc: scenario.Scenario, solution: LaunchSolution, *, seed: int = 0, noise: bool = True, release_at_s: float = 1.5
+) -> SimWorld:
+    """A world given the plan's commands as the launcher's backends send them, latch opened at
+    release_at_s (world clock)."""
+    from speer_sim.campaign.montecarlo import plan_loading_attitude
+
+    world = SimWorld(sc, seed=seed, noise=noise)
+    world.set_elevation(solution.launch_angle_rad)
+    world.set_preload(float(world.truth.compression_m(solution.stepper_target_microsteps)))
+    world.set_wheels(*solution.wheel_speeds_radps)
+    world.load_attitude(plan_loading_attitude(solution))
+    world.release(release_at_s)
+    return world
+
+
+def true_samples(world: SimWorld, t: FloatArray, spin_start_s: float) -> tuple[FloatArray, FloatArray]:
+    """The world's true specific force and body rate at times t (what sim/imu_samples carries),
+    resting before spin_start_s."""
+    return _truth(world, t, spin_start_s)
+
+
 def _truth(world: SimWorld, t: FloatArray, spin_start_s: float) -> tuple[FloatArray, FloatArray]:
     """The world's true specific force and rate at times t (world clock); before spin_start_s
     the bot rests in the launcher, not turning (the gyro calibration window)."""
@@ -97,14 +119,7 @@ def fly(
 
     armed: arm the core before release. trim: (seconds after the detected exit when it arrives,
     new ignition time from separation) sent through core.trim as the link would deliver it."""
-    world = SimWorld(sc, seed=seed, noise=noise)
-    world.set_elevation(solution.launch_angle_rad)
-    world.set_preload(float(world.truth.compression_m(solution.stepper_target_microsteps)))
-    world.set_wheels(*solution.wheel_speeds_radps)
-    from speer_sim.campaign.montecarlo import plan_loading_attitude
-
-    world.load_attitude(plan_loading_attitude(solution))
-    world.release(release_at_s)
+    world = launched_world(sc, solution, seed=seed, noise=noise, release_at_s=release_at_s)
     assert world.release_t is not None and world._flight is not None
     rng = np.random.default_rng(seed)
     imu = ImuModel.draw(ImuSpec(odr_hz=odr_hz), sc.noise, rng)

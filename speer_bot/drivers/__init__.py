@@ -1,0 +1,1 @@
+"""The bot's device backends: IMU (LSM6DSOX), igniter, cameras; one folder per device driver."""

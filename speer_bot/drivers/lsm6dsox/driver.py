@@ -1,0 +1,199 @@
+"""LSM6DSOX driver over an smbus2-like bus: WHO_AM_I checked, configured, read from the FIFO (or on
+data-ready), each sample with its own timestamp.
+
+Timestamps: the chip samples on its own oscillator at the ODR; the FIFO holds the samples in order,
+so the k-th gyro+accel pair since the stream started is at t0 + k * period. t0 is anchored at the
+first read (the newest sample is about now); the period is re-estimated from the host clock over the
+run (the ODR is accurate to a few per cent, UNCONFIRMED: measure), clamped to +/-5 % of nominal. A
+FIFO overflow loses samples: the stream is re-anchored and the loss counted, and the flight core
+sees the gap in the timestamps (it refuses to trust a gap). Data-ready mode (mode="drdy") reads the
+output registers when STATUS_REG says both are new and stamps them with the host clock; it needs a
+poll faster than the ODR, which the FIFO does not.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from speer_bot.drivers.lsm6dsox import registers as r
+from speer_common.errors import BackendError
+
+FloatArray = NDArray[np.float64]
+
+
+class I2cBus(Protocol):
+    """The part of smbus2.SMBus the driver uses (speer_sim/emulators/lsm6dsox.py fakes it)."""
+
+    def read_byte_data(self, i2c_addr: int, register: int) -> int: ...
+
+    def write_byte_data(self, i2c_addr: int, register: int, value: int) -> None: ...
+
+    def read_i2c_block_data(self, i2c_addr: int, register: int, length: int) -> list[int]: ...
+
+
+class WhoAmIError(BackendError):
+    """The chip at the address is not the IMU configured: never retried (wrong part or address)."""
+
+    def __init__(self, got: int, expected: int, address: int) -> None:
+        super().__init__(
+            f"WHO_AM_I at 0x{address:02X} reads 0x{got:02X}, expected 0x{expected:02X} "
+            "(LSM6DSOX 0x6C, ISM330DHCX 0x6B)",
+            retriable=False,
+        )
+
+
+class Lsm6dsox:
+    def __init__(
+        self,
+        bus: I2cBus,
+        address: int = r.ADDRESS,
+        odr_hz: float = 1660.0,
+        accel_fs_g: int = 16,
+        gyro_fs_dps: int = 2000,
+        mode: str = "fifo",
+        expect_who_am_i: int = r.WHO_AM_I_LSM6DSOX,
+        words_per_read: int = 4,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if odr_hz not in r.ODR_CODES_HZ:
+            raise BackendError(f"odr_hz {odr_hz} is not an LSM6DSOX ODR {sorted(r.ODR_CODES_HZ)}", retriable=False)
+        if accel_fs_g not in r.ACCEL_FS or gyro_fs_dps not in r.GYRO_FS:
+            raise BackendError(f"full scale {accel_fs_g} g / {gyro_fs_dps} dps not supported", retriable=False)
+        if mode not in ("fifo", "drdy"):
+            raise BackendError(f"mode {mode!r}: fifo or drdy", retriable=False)
+        self.bus, self.address, self.odr_hz, self.mode = bus, address, float(odr_hz), mode
+        self.accel_fs_g, self.gyro_fs_dps = accel_fs_g, gyro_fs_dps
+        self.expect_who_am_i = expect_who_am_i
+        self.words_per_read = max(1, min(4, int(words_per_read)))  # 4 x 7 bytes fits an SMBus block (32)
+        self.clock = clock
+        self.a_lsb = r.accel_lsb_mps2(accel_fs_g)
+        self.g_lsb = r.gyro_lsb_radps(gyro_fs_dps)
+        self.period_nominal = 1.0 / self.odr_hz
+        self.period = self.period_nominal
+        self.counters = {"samples": 0, "overflows": 0, "unpaired_words": 0, "unknown_tags": 0, "bus_errors": 0}
+        self._k = 0  # pairs since the anchor
+        self._anchor_t = float("nan")
+        self._last_t = float("nan")
+        self._pending_gyro: tuple[int, int, int] | None = None
+
+    # --- lifecycle --------------------------------------------------------------------------------
+    def _rd(self, reg: int) -> int:
+        try:
+            return int(self.bus.read_byte_data(self.address, reg))
+        except OSError as exc:
+            self.counters["bus_errors"] += 1
+            raise BackendError(f"I2C read 0x{reg:02X} at 0x{self.address:02X}: {exc}") from exc
+
+    def _wr(self, reg: int, value: int) -> None:
+        try:
+            self.bus.write_byte_data(self.address, reg, value & 0xFF)
+        except OSError as exc:
+            self.counters["bus_errors"] += 1
+            raise BackendError(f"I2C write 0x{reg:02X} at 0x{self.address:02X}: {exc}") from exc
+
+    def _block(self, reg: int, n: int) -> list[int]:
+        try:
+            return list(self.bus.read_i2c_block_data(self.address, reg, n))
+        except OSError as exc:
+            self.counters["bus_errors"] += 1
+            raise BackendError(f"I2C block read 0x{reg:02X} x{n} at 0x{self.address:02X}: {exc}") from exc
+
+    def configure(self) -> None:
+        """Check WHO_AM_I, reset, set BDU + auto-increment, the ODR and full scales, the FIFO."""
+        who = self._rd(r.WHO_AM_I)
+        if who != self.expect_who_am_i:
+            raise WhoAmIError(who, self.expect_who_am_i, self.address)
+        self._wr(r.CTRL3_C, r.CTRL3_SW_RESET)
+        for _ in range(20):
+            if not self._rd(r.CTRL3_C) & r.CTRL3_SW_RESET:
+                break
+        else:
+            raise BackendError("CTRL3_C software reset did not complete", retriable=True)
+        self._wr(r.CTRL3_C, r.CTRL3_BDU | r.CTRL3_IF_INC)
+        self._wr(r.CTRL1_XL, r.ctrl_byte(self.odr_hz, r.ACCEL_FS[self.accel_fs_g][0]))
+        self._wr(r.CTRL2_G, r.ctrl_byte(self.odr_hz, r.GYRO_FS[self.gyro_fs_dps][0]))
+        if self.mode == "fifo":
+            code = r.ODR_CODES_HZ[self.odr_hz]
+            self._wr(r.FIFO_CTRL4, r.FIFO_MODE_BYPASS)  # empties the FIFO
+            self._wr(r.FIFO_CTRL3, (code << 4) | code)
+            self._wr(r.FIFO_CTRL4, r.FIFO_MODE_CONTINUOUS)
+        self._anchor_t = float("nan")
+
+    def close(self) -> None:
+        """Power both sensors down (ODR 0)."""
+        self._wr(r.CTRL1_XL, 0)
+        self._wr(r.CTRL2_G, 0)
+
+    # --- reading ------------------------------------------------------------------------------------
+    def read(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """New samples since the last call: t (N,) s on the host clock's time base, accel (N, 3)
+        m/s^2, gyro (N, 3) rad/s (body = chip axes)."""
+        return self._read_fifo() if self.mode == "fifo" else self._read_drdy()
+
+    def _read_drdy(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        st = self._rd(r.STATUS_REG)
+        if (st & 0x03) != 0x03:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        raw = bytes(self._block(r.OUTX_L_G, 12))
+        v = np.frombuffer(raw, dtype="<i2").astype(float)
+        self.counters["samples"] += 1
+        return np.array([self.clock()]), (v[3:6] * self.a_lsb)[None, :], (v[0:3] * self.g_lsb)[None, :]
+
+    def _read_fifo(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        s1, s2 = self._rd(r.FIFO_STATUS1), self._rd(r.FIFO_STATUS2)
+        host = self.clock()
+        n_words = s1 | ((s2 & 0x03) << 8)
+        if s2 & r.FIFO_OVR:
+            self.counters["overflows"] += 1
+            self._anchor_t = float("nan")  # samples were lost: the grid starts again
+            self._pending_gyro = None
+        gyro: list[tuple[int, int, int]] = []
+        accel: list[tuple[int, int, int]] = []
+        left = n_words
+        while left > 0:
+            w = min(self.words_per_read, left)
+            raw = bytes(self._block(r.FIFO_DATA_OUT_TAG, 7 * w))
+            for j in range(w):
+                word = raw[7 * j : 7 * j + 7]
+                tag = word[0] >> 3
+                xyz = (
+                    int.from_bytes(word[1:3], "little", signed=True),
+                    int.from_bytes(word[3:5], "little", signed=True),
+                    int.from_bytes(word[5:7], "little", signed=True),
+                )
+                if tag == r.TAG_GYRO:
+                    if self._pending_gyro is not None:
+                        self.counters["unpaired_words"] += 1
+                    self._pending_gyro = xyz
+                elif tag == r.TAG_ACCEL:
+                    if self._pending_gyro is None:
+                        self.counters["unpaired_words"] += 1
+                        continue
+                    gyro.append(self._pending_gyro)
+                    accel.append(xyz)
+                    self._pending_gyro = None
+                else:
+                    self.counters["unknown_tags"] += 1
+            left -= w
+        n = len(accel)
+        if n == 0:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        if not np.isfinite(self._anchor_t):
+            self._anchor_t = host - (n - 1) * self.period_nominal
+            self._last_t = self._anchor_t - self.period_nominal
+            self._k = 0
+        # each sample one period after the last: a new period estimate only spaces later samples
+        t = self._last_t + self.period * np.arange(1, n + 1)
+        self._last_t = float(t[-1])
+        self._k += n
+        span = host - self._anchor_t
+        if span > 1.0 and self._k > 1:  # the chip's own ODR, from the host clock over the run
+            est = span / (self._k - 1)
+            self.period = min(max(est, 0.95 * self.period_nominal), 1.05 * self.period_nominal)
+        self.counters["samples"] += n
+        return t, np.array(accel, dtype=float) * self.a_lsb, np.array(gyro, dtype=float) * self.g_lsb
