@@ -188,7 +188,7 @@ class Lsm6dsox:
             self._last_t = self._anchor_t - self.period_nominal
             self._k = 0
         # each sample one period after the last: a new period estimate only spaces later samples
-        t = self._last_t + self.period * np.arange(1, n + 1)
+        t = np.asarray(self._last_t + self.period * np.arange(1, n + 1), dtype=np.float64)
         self._last_t = float(t[-1])
         self._k += n
         span = host - self._anchor_t
