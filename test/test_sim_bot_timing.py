@@ -198,3 +198,15 @@ def test_the_bot_clock_and_the_world_imu_see_one_in_tube_specific_force() -> Non
     a_mid = np.interp(t_mid, st.pulse_t_s, st.pulse_accel_mps2[0])
     expect = in_tube_specific_force(np.array([a_mid]), THETA, az, g)
     np.testing.assert_allclose(quat_rotate(q0[None, :], f_b), expect, atol=1e-9)
+
+
+def test_the_closed_loops_trim_reaches_the_core_and_obeys_its_bounds(plan) -> None:  # type: ignore[no-untyped-def]
+    """Monte Carlo's exit hook (the closed loop's uplinked trim) goes through the core's trim
+    check: inside the bound it moves the ignition by its amount, beyond it changes nothing."""
+    sc = scenario.load("test_pit_40m")
+    d = mc.Draws.none(2)
+    base = mc.fly_plans(sc, [plan, plan], d)
+    moved = mc.fly_plans(sc, [plan, plan], d, exit_hook=lambda ex: np.array([0.05, 0.5]))
+    shift = moved.result.ignition_s - base.result.ignition_s
+    assert abs(shift[0] - 0.05) <= 1.0 / 1660.0
+    assert shift[1] == 0.0  # 500 ms is beyond the 150 ms bound: refused, the plan flies

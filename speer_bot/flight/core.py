@@ -571,10 +571,8 @@ class FlightCore:
                 bad[:k_exit] = False
                 self._block_bad = (bad, bool(bad.any()))
         bad, any_bad = self._block_bad
-        lost = fault
-        if fault.any():
-            lost = fault.copy()
-            lost[:k_exit] = False
+        lost = fault.copy()  # fault may be the block's shared all-False array: never write into it
+        lost[:k_exit] = False
         if any_bad:
             runs = _run_lengths(bad, self._bad_carry)  # the carry of the block start: runs span the block
             lost |= runs > cfg.glitch_tolerance_samples
