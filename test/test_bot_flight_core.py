@@ -102,7 +102,7 @@ def test_ignition_within_one_sample_period_of_the_ideal_instant(nominal, seed: i
         State.SCIENCE,
     ]
     assert f.core.gyro_calibrated and np.linalg.norm(f.core.gyro_bias) < math.radians(5.0)
-    assert f.world._flight is not None and bool(f.world._flight.touched[0])
+    assert f.world.record is not None and f.world.record.touchdown_s is not None
 
 
 def test_a_real_launch_without_arming_never_fires(nominal) -> None:  # type: ignore[no-untyped-def]

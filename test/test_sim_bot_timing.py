@@ -115,9 +115,7 @@ def test_ignition_counts_from_the_detected_exit_plus_the_correction_hook(plan) -
 def test_a_trim_reaches_the_core_and_moves_the_ignition(plan) -> None:  # type: ignore[no-untyped-def]
     sc = scenario.load("test_pit_40m")
     tr = sc.truth
-    st = launch(
-        tr.spring(), np.full(2, 0.058), np.full(2, 0.92), THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True
-    )
+    st = launch(tr.spring(), np.full(2, 0.058), THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
     args = (
         st,
         np.full(2, THETA),

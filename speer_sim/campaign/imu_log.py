@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +26,6 @@ from speer_bot.flight.imu_csv import write_csv
 from speer_bot.flight.states import Ignition
 from speer_common.ignition_plan import IgnitionPlan
 from speer_common.plan import LaunchSolution
-from speer_sim.dynamics.rigid_body import quat_conj, quat_rotate
 from speer_sim.sensors.imu_model import ImuModel, ImuSpec
 from speer_sim.world import scenario
 from speer_sim.world.world import SimWorld
@@ -57,46 +57,46 @@ class SimulatedFlight:
         assert self.core.plan is not None
         return self.separation_t_s + self.core.plan.ignition_time_s + self.core.trim_s
 
-
-def _sample_times(t0: float, t1: float, odr_hz: float, phase: float) -> FloatArray:
-    k = np.arange(0, math.ceil((t1 - t0) * odr_hz), dtype=np.float64)
-    return np.asarray(t0 + (phase + k) / odr_hz, dtype=np.float64)
+    @property
+    def touchdown_speed_mps(self) -> float:
+        rec = self.world.record
+        return float(np.linalg.norm(rec.touchdown_v)) if rec is not None and rec.touchdown_v is not None else math.nan
 
 
 def launched_world(
-    sc: scenario.Scenario, solution: LaunchSolution, *, seed: int = 0, noise: bool = True, release_at_s: float = 1.5
+    sc: scenario.Scenario,
+    solution: LaunchSolution,
+    *,
+    seed: int = 0,
+    noise: bool = True,
+    release_at_s: float = 1.5,
+    spin_start_s: float = 0.6,
+    odr_hz: float = 1660.0,
 ) -> SimWorld:
-    """A world given the plan's commands as the launcher's backends send them, latch opened at
-    release_at_s (world clock)."""
+    """A world given the plan's commands as the launcher's backends send them: the bot loaded at
+    rest, the wheels started at spin_start_s, the latch opened at release_at_s (world clock)."""
     from speer_sim.campaign.montecarlo import plan_loading_attitude
 
-    world = SimWorld(sc, seed=seed, noise=noise)
+    world = SimWorld(sc, seed=seed, noise=noise, imu_odr_hz=odr_hz)
     world.set_elevation(solution.launch_angle_rad)
     world.set_preload(float(world.truth.compression_m(solution.stepper_target_microsteps)))
-    world.set_wheels(*solution.wheel_speeds_radps)
     world.load_attitude(plan_loading_attitude(solution))
+    world.advance(spin_start_s)
+    world.set_wheels(*solution.wheel_speeds_radps)
     world.release(release_at_s)
     return world
 
 
-def true_samples(world: SimWorld, t: FloatArray, spin_start_s: float) -> tuple[FloatArray, FloatArray]:
-    """The world's true specific force and body rate at times t (what sim/imu_samples carries),
-    resting before spin_start_s."""
-    return _truth(world, t, spin_start_s)
+class _Drawn:
+    """Pre-drawn standard normals handed to ImuModel.measure as its generator (accel first, then
+    gyro), so a sample's noise does not depend on how long the log turns out to be."""
 
+    def __init__(self, za: FloatArray, zg: FloatArray) -> None:
+        self._z = [za, zg]
 
-def _truth(world: SimWorld, t: FloatArray, spin_start_s: float) -> tuple[FloatArray, FloatArray]:
-    """The world's true specific force and rate at times t (world clock); before spin_start_s
-    the bot rests in the launcher, not turning (the gyro calibration window)."""
-    assert world._imu is not None and world.release_t is not None
-    f, w = world._imu.sample(t - world.release_t)
-    rest = t < spin_start_s
-    if rest.any():
-        q = world._imu.attitude(np.array([spin_start_s - world.release_t]))
-        up = np.array([[0.0, 0.0, world.sc.gravity_mps2]])
-        f[rest] = quat_rotate(quat_conj(q), up)[0]
-        w[rest] = 0.0
-    return f, w
+    def normal(self, loc: float, scale: float, shape: tuple[int, ...]) -> FloatArray:
+        z = self._z.pop(0)
+        return np.asarray(loc + scale * z[: shape[0]], dtype=np.float64)
 
 
 def fly(
@@ -117,46 +117,62 @@ def fly(
 ) -> SimulatedFlight:
     """Fly `solution`'s commands in the world with the core in the loop (module docstring).
 
-    armed: arm the core before release. trim: (seconds after the detected exit when it arrives,
-    new ignition time from separation) sent through core.trim as the link would deliver it."""
-    world = launched_world(sc, solution, seed=seed, noise=noise, release_at_s=release_at_s)
-    assert world.release_t is not None and world._flight is not None
+    The world is stepped twice from the same seed: unignited to find the sample at which the core
+    fires, then ignited at exactly that sample's time (the world cannot rewind), so the log after
+    ignition is the consequence of the core's own instant. armed: arm the core before the first
+    sample. trim: (seconds after the detected exit when it arrives, new ignition time from
+    separation) sent through core.trim as the link would deliver it."""
     rng = np.random.default_rng(seed)
     imu = ImuModel.draw(ImuSpec(odr_hz=odr_hz), sc.noise, rng)
-    phase = float(rng.uniform())
-    noise_seed = int(rng.integers(2**31))
-    t_end = world.release_t + float(world._flight.t_s[0]) + after_touchdown_s
-    t = _sample_times(0.0, t_end + solution.burn_time_s, odr_hz, phase)
+    z_seed = int(rng.integers(2**31))
+    world = launched_world(
+        sc, solution, seed=seed, noise=noise, release_at_s=release_at_s, spin_start_s=spin_start_s, odr_hz=odr_hz
+    )
+    assert world.release_t is not None
+    t_end = world.release_t + solution.coast_time_s + solution.burn_time_s + after_touchdown_s
+    world.advance(t_end)
+    _k, t, f, w = world.take_imu_samples()
+    zr = np.random.default_rng(z_seed)
+    za, zg = zr.standard_normal((t.size * 2, 3)), zr.standard_normal((t.size * 2, 3))
 
-    def measure() -> tuple[FloatArray, FloatArray]:
-        f, w = _truth(world, t, spin_start_s)
-        a, g, _ac, _gc = imu.measure(f, w, np.random.default_rng(noise_seed))
+    def measure(f_true: FloatArray, w_true: FloatArray) -> tuple[FloatArray, FloatArray]:
+        a, g, _ac, _gc = imu.measure(f_true, w_true, cast(np.random.Generator, _Drawn(za, zg)))
         return a, g
 
-    a, g = measure()
+    a, g = measure(f, w)
     core = FlightCore(core_config if core_config is not None else CoreConfig(odr_hz=odr_hz))
     core.load_plan(plan)
+    if armed:
+        core.arm(plan.plan_id)
     blk = max(1, round(block_s * odr_hz))
     ignition: Ignition | None = None
     trim_sent = trim is None
-    lo = 0
-    while lo < t.size:
-        if armed and lo == 0:
-            core.arm(plan.plan_id)
-        hi = min(t.size, lo + blk)
-        res = core.step(t[lo:hi], a[lo:hi], g[lo:hi])
+    for lo in range(0, t.size, blk):
+        res = core.step(t[lo : lo + blk], a[lo : lo + blk], g[lo : lo + blk])
         if not trim_sent and trim is not None and math.isfinite(core.exit_t) and core.last_t - core.exit_t >= trim[0]:
             core.trim(plan.plan_id, trim[1], trim[1] - plan.ignition_time_s)
             trim_sent = True
-        lo = hi
         if res.ignition is not None:
             ignition = res.ignition
-            world.ignite(ignition.t_s)
-            a2, g2 = measure()  # the burn and its touchdown follow from the core's own instant
-            keep = t <= ignition.t_s
-            a = np.where(keep[:, None], a, a2)
-            g = np.where(keep[:, None], g, g2)
-            t_end = world.release_t + float(world._flight.t_s[0]) + after_touchdown_s
-            lo_end = int(np.searchsorted(t, t_end))
-            t, a, g = t[:lo_end], a[:lo_end], g[:lo_end]
+            break
+    if ignition is not None:  # the same world again, ignited at the core's sample
+        world = launched_world(
+            sc, solution, seed=seed, noise=noise, release_at_s=release_at_s, spin_start_s=spin_start_s, odr_hz=odr_hz
+        )
+        world.ignite(ignition.t_s)
+        world.advance(max(ignition.t_s + solution.burn_time_s + 1.0, world.t_s))
+        while world.record is not None and world.record.touchdown_s is None and world.t_s < t_end + 30.0:
+            world.advance(world.t_s + 1.0)
+        assert world.record is not None
+        t_stop = (world.record.touchdown_s or world.t_s) + after_touchdown_s
+        world.advance(max(t_stop, world.t_s))
+        _k, t2, f2, w2 = world.take_imu_samples()
+        if t2.size > za.shape[0]:
+            za = np.concatenate([za, zr.standard_normal((t2.size, 3))])
+            zg = np.concatenate([zg, zr.standard_normal((t2.size, 3))])
+        a2, g2 = measure(f2, w2)
+        lo = int(np.searchsorted(t2, core.last_t, side="right"))
+        for lo2 in range(lo, t2.size, blk):  # the core goes on: burn, touchdown, rest
+            core.step(t2[lo2 : lo2 + blk], a2[lo2 : lo2 + blk], g2[lo2 : lo2 + blk])
+        t, a, g = t2, a2, g2
     return SimulatedFlight(ImuLog(t, a, g), float(world.release_t), ignition, world, core)
