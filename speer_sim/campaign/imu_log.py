@@ -175,4 +175,5 @@ def fly(
         for lo2 in range(lo, t2.size, blk):  # the core goes on: burn, touchdown, rest
             core.step(t2[lo2 : lo2 + blk], a2[lo2 : lo2 + blk], g2[lo2 : lo2 + blk])
         t, a, g = t2, a2, g2
-    return SimulatedFlight(ImuLog(t, a, g), float(world.release_t), ignition, world, core)
+    assert world.release_t is not None
+    return SimulatedFlight(ImuLog(t, a, g), world.release_t, ignition, world, core)
