@@ -438,8 +438,10 @@ def test_a_bot_missing_its_launch_coasts_unlit_and_fails(nominal, monkeypatch: p
 
     monkeypatch.setattr(mc, "fly_cores", miss_run_1)
     b = mc.fly_plans(sc, plans * 2, _quiet(2))
-    assert b.touchdown_speed_mps[0] == alone.touchdown_speed_mps[0]
-    assert b.landing_error_m[0] == alone.landing_error_m[0]
+    # as if alone: the same ignition to the bit; the batched RK4 flight agrees to rounding (~1e-13)
+    assert b.result.ignition_s[0] == alone.result.ignition_s[0]
+    assert b.touchdown_speed_mps[0] == pytest.approx(alone.touchdown_speed_mps[0], abs=1e-9)
+    assert b.landing_error_m[0] == pytest.approx(alone.landing_error_m[0], abs=1e-9)
     assert math.isnan(b.touchdown_speed_mps[1]) and math.isnan(b.landing_error_m[1])
     assert math.isnan(b.result.ignition_s[1])
     assert b.result.m[1] == sc.truth.bot.mass_kg  # no propellant burnt
