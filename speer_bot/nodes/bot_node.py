@@ -1,7 +1,439 @@
-"""`bot_node`: bot flight node. Placeholder until the bot issue delivers it."""
+"""`bot_node`: the bot's flight node (runs on the bot's Pi Zero), namespace /bot.
 
-from speer_common.node_main import not_built
+It feeds its IMU's samples, as they arrive, to the flight core (speer_bot/flight/core.py: the state
+machine with the three ignition inhibits) and switches the igniter when, and only when, the core
+orders it. Everything it says to or hears from the launcher goes through the link library
+(speer_bot/link: BotLink, UDP over LTE, HMAC-verified commands, CCSDS telemetry stored first, CFDP
+files); it publishes none of the /bot/* topics ground_link_node republishes on the launcher side.
+
+Interface
+- Link, in (verified by BotLink, each answered once with link.ack(...)):
+  plan upload (speer_msgs/IgnitionPlan fields; the ack carries the plan checksum the core computed,
+  speer_common/ignition_plan.py), arm (plan_id), disarm, ignition trim (IgnitionTrim: new
+  ignition_time_s from separation, trim_s). Refusals carry the core's reason.
+- Link, out: StateReport (flight state, the three inhibits, free-fall time, pulse peak, time since
+  the detected exit, measured launch delta-v, ignition time in force, |gyro|, modem RSSI/registration,
+  last safing reason, the reason of the latest transition) at telemetry_hz and at every transition;
+  ImuSample (raw accel + gyro, body frame) at imu_telemetry_hz; RateSample (bias-corrected gyro,
+  body frame, rad/s) at gyro_stream_hz while the bot is in the launcher (SAFE, PLAN_LOADED, ARMED)
+  and its gyro is calibrated: the spin loop closes on it (ground_link_node republishes /bot/imu);
+  camera JPEGs (cam0_NNNNNN.jpg) at camera_hz from ARMED on; the flight log (flight_log.json:
+  every transition and inhibit event with time and reason) once the flight ends (SAFED, SCIENCE).
+- ROS (sim backends only, absolute names): subscribes `/sim/imu_samples` (speer_msgs/ImuSamples, the
+  world's true samples; the sim IMU backend adds LSM6DSOX noise, bias, clipping, quantization) and
+  `/sim/bot_pose` (geometry_msgs/PoseStamped, terrain frame, for the sim camera); publishes
+  `/sim/actuator_events` (speer_msgs/ActuatorEvent EVENT_IGNITE, header.stamp = the IMU sample time
+  at which the core fired, sim time). /diagnostics (diagnostic_msgs): backend and core counters.
+- Parameters (read-only unless noted): imu_backend sim|lsm6dsox_i2c, igniter_backend sim|gpio,
+  camera_backend sim|v4l2|none, modem_backend sim|ec25_serial, odr_hz (LSM6DSOX code, Hz),
+  poll_hz (Hz, core steps: rw), telemetry_hz, imu_telemetry_hz, gyro_stream_hz, camera_hz (Hz, rw),
+  modem_poll_s (s, rw), link_key_file, link_bind_port, link_ground_host, link_ground_port,
+  store_dir, i2c_bus, i2c_address, imu_read_mode fifo|drdy, gpio_chip, igniter_line, fire_pulse_s
+  (s), camera_device, modem_port, scenario (sim camera), seed (sim noise).
+Time: the core runs on the IMU's own sample timestamps (sim time in sim, the host's monotonic clock
+via the driver's ODR grid on the Pi); timers only poll.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+
+from speer_bot.drivers.camera import CAMERA_BACKENDS, CameraBackend
+from speer_bot.drivers.igniter import IGNITER_BACKENDS, IgniterBackend
+from speer_bot.drivers.imu import IMU_BACKENDS, ImuBackend, SimImu
+from speer_bot.flight.core import CoreConfig, FlightCore, ImuBlockError
+from speer_bot.flight.states import State, Transition
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import BackendError, StartupError
+from speer_common.ignition_plan import IgnitionPlan, PlanError
+from speer_common.params import ParamSpec, declare
+
+ODR_CHOICES = (12.5, 26.0, 52.0, 104.0, 208.0, 416.0, 833.0, 1660.0, 3330.0, 6660.0)
+IN_LAUNCHER = (State.SAFE, State.PLAN_LOADED, State.ARMED)
+FLIGHT_OVER = (State.SAFED, State.SCIENCE)
 
 
-def main() -> int:
-    return not_built("the bot's flight node (bot issue)")
+def _odr_check(v: Any) -> str | None:
+    return None if float(v) in ODR_CHOICES else f"odr_hz {v} is not an LSM6DSOX ODR {ODR_CHOICES}"
+
+
+PARAMS = (
+    ParamSpec("imu_backend", "sim", "IMU backend", choices=("sim", "lsm6dsox_i2c"), read_only=True),
+    ParamSpec("igniter_backend", "sim", "igniter backend", choices=("sim", "gpio"), read_only=True),
+    ParamSpec("camera_backend", "sim", "camera backend", choices=("sim", "v4l2", "none"), read_only=True),
+    ParamSpec("modem_backend", "sim", "LTE modem backend", choices=("sim", "ec25_serial"), read_only=True),
+    ParamSpec("odr_hz", 1660.0, "IMU output data rate (Hz, LSM6DSOX code)", read_only=True, check=_odr_check),
+    ParamSpec("poll_hz", 100.0, "IMU reads and core steps per second (Hz)", min_value=10.0, max_value=1000.0),
+    ParamSpec("telemetry_hz", 5.0, "state reports per second (Hz)", min_value=0.1, max_value=100.0),
+    ParamSpec("imu_telemetry_hz", 50.0, "raw IMU samples sent per second (Hz)", min_value=0.0, max_value=1660.0),
+    ParamSpec(
+        "gyro_stream_hz", 50.0, "bias-corrected gyro in the launcher, per second (Hz)", min_value=0.0, max_value=1660.0
+    ),
+    ParamSpec("camera_hz", 1.0, "camera frames stored and sent per second (Hz)", min_value=0.0, max_value=30.0),
+    ParamSpec("modem_poll_s", 5.0, "modem status query period (s)", min_value=0.5, max_value=600.0),
+    ParamSpec("link_key_file", "keys/sim_test_link.key", "HMAC key file (relative: the config dir)", read_only=True),
+    ParamSpec(
+        "link_bind_port",
+        0,
+        "bot UDP port (0: any; the launcher answers where authentic packets come from)",
+        min_value=0,
+        max_value=65535,
+        read_only=True,
+    ),
+    ParamSpec("link_ground_host", "127.0.0.1", "launcher host", read_only=True),
+    ParamSpec("link_ground_port", 47000, "launcher UDP port", min_value=1, max_value=65535, read_only=True),
+    ParamSpec("store_dir", "/tmp/speer_bot_store", "the bot's store (packets, files, counters)", read_only=True),
+    ParamSpec("i2c_bus", 1, "I2C bus number of the IMU", min_value=0, max_value=32, read_only=True),
+    ParamSpec("i2c_address", 0x6A, "IMU I2C address", min_value=0x03, max_value=0x77, read_only=True),
+    ParamSpec("imu_read_mode", "fifo", "LSM6DSOX read path", choices=("fifo", "drdy"), read_only=True),
+    ParamSpec("gpio_chip", "/dev/gpiochip0", "igniter GPIO chip", read_only=True),
+    ParamSpec("igniter_line", 17, "igniter GPIO line offset", min_value=0, max_value=511, read_only=True),
+    ParamSpec("fire_pulse_s", 1.0, "igniter pulse length (s)", min_value=0.05, max_value=5.0, read_only=True),
+    ParamSpec("camera_device", "/dev/video0", "V4L2 camera device", read_only=True),
+    ParamSpec("modem_port", "/dev/ttyUSB2", "EC25 AT serial port", read_only=True),
+    ParamSpec("scenario", "test_pit_40m", "sim camera scenario", read_only=True),
+    ParamSpec("seed", 0, "sim IMU noise seed", min_value=0, max_value=2**31 - 1, read_only=True),
+)
+
+
+class BotNode(Node):
+    def __init__(self, link: Any = None, **kwargs: Any) -> None:
+        """link: an already built endpoint (tests); default: a BotLink from the link_* parameters."""
+        kwargs.setdefault("namespace", "/bot")
+        super().__init__("bot_node", **kwargs)
+        self.params = declare(self, PARAMS)
+        p = self.params
+        self.diagnostics = DiagnosticsPublisher(self, "bot", "bot_node")
+        self.health = self.diagnostics.health
+        self.core = FlightCore(CoreConfig(odr_hz=float(p["odr_hz"])))
+        self.link = link if link is not None else self._make_link()
+        self._events_pub: Any = None
+        self._Event: Any = None
+        self.imu = self._make_imu()
+        self.igniter = self._make_igniter()
+        self.camera = self._make_camera()
+        self.modem = self._make_modem()
+        self.rssi_dbm = math.nan
+        self.registration = 0
+        self._last_reason = ""
+        self._next_rate_t = -math.inf
+        self._next_imu_t = -math.inf
+        self._frames = 0
+        self._log_sent = False
+        self.timer_poll = self.create_timer(1.0 / float(p["poll_hz"]), self.on_poll)
+        self.timer_telemetry = self.create_timer(1.0 / float(p["telemetry_hz"]), self.on_telemetry)
+        self.timer_camera = self.create_timer(1.0 / max(float(p["camera_hz"]), 0.01), self.on_camera)
+        self.timer_modem = self.create_timer(float(p["modem_poll_s"]), self.on_modem)
+        self.health.ok("bot_node up: igniter safe, core SAFE")
+
+    # --- construction ------------------------------------------------------------------------------
+    def _make_link(self) -> Any:
+        from speer_bot.link import BotLink, BotLinkConfig
+        from speer_common.link.auth import load_key
+        from speer_common.link.errors import LinkError
+
+        p = self.params
+        try:
+            key = load_key(str(p["link_key_file"]))
+            cfg = BotLinkConfig(
+                store_dir=Path(str(p["store_dir"])),
+                bind_port=int(p["link_bind_port"]),
+                ground_host=str(p["link_ground_host"]),
+                ground_port=int(p["link_ground_port"]),
+            )
+            return BotLink(key, cfg)
+        except (LinkError, OSError) as exc:
+            raise StartupError(f"bot link: {exc}") from exc
+
+    def _make_imu(self) -> ImuBackend:
+        from speer_msgs.msg import ImuSamples
+
+        p = self.params
+        name = str(p["imu_backend"])
+        imu = IMU_BACKENDS.create(
+            name,
+            odr_hz=float(p["odr_hz"]),
+            seed=int(p["seed"]),
+            bus=int(p["i2c_bus"]),
+            address=int(p["i2c_address"]),
+            mode=str(p["imu_read_mode"]),
+        )
+        try:
+            imu.configure()
+            imu.activate()
+        except BackendError as exc:
+            raise StartupError(f"IMU backend {name}: {exc}") from exc
+        if isinstance(imu, SimImu):
+            self.create_subscription(ImuSamples, "/sim/imu_samples", self.on_sim_imu, 50)
+        return imu
+
+    def _make_igniter(self) -> IgniterBackend:
+        p = self.params
+        name = str(p["igniter_backend"])
+        if name == "sim":
+            from speer_msgs.msg import ActuatorEvent
+
+            self._Event = ActuatorEvent
+            self._events_pub = self.create_publisher(ActuatorEvent, "/sim/actuator_events", 10)
+        ign = IGNITER_BACKENDS.create(
+            name,
+            publish=self._publish_ignite,
+            chip=str(p["gpio_chip"]),
+            line=int(p["igniter_line"]),
+            pulse_s=float(p["fire_pulse_s"]),
+        )
+        try:
+            ign.configure()
+            ign.safe()
+        except BackendError as exc:
+            raise StartupError(f"igniter backend {name}: {exc}") from exc
+        return ign
+
+    def _make_camera(self) -> CameraBackend | None:
+        p = self.params
+        name = str(p["camera_backend"])
+        if name == "none":
+            return None
+        cam = CAMERA_BACKENDS.create(name, scenario=str(p["scenario"]), device=str(p["camera_device"]))
+        try:
+            cam.configure()
+        except BackendError as exc:  # a dead camera must not ground the bot: report it, fly without
+            self.health.error(type(exc).__name__, f"camera {name}: {exc}")
+            return None
+        if name == "sim":
+            from geometry_msgs.msg import PoseStamped
+
+            self.create_subscription(PoseStamped, "/sim/bot_pose", self.on_sim_pose, 10)
+        return cam
+
+    def _make_modem(self) -> Any:
+        from speer_bot.drivers.ec25.backends import MODEM_BACKENDS
+
+        p = self.params
+        name = str(p["modem_backend"])
+        modem = MODEM_BACKENDS.create(name, **({"port": str(p["modem_port"])} if name == "ec25_serial" else {}))
+        try:
+            modem.configure()
+        except BackendError as exc:  # telemetry flies without RSSI; the link itself is UDP
+            self.health.error(type(exc).__name__, f"modem {name}: {exc}")
+        return modem
+
+    # --- sim inputs --------------------------------------------------------------------------------
+    def on_sim_imu(self, msg: Any) -> None:
+        assert isinstance(self.imu, SimImu)
+        t = np.asarray(msg.t_s, dtype=float)
+        f = np.column_stack([msg.ax, msg.ay, msg.az]).astype(float)
+        w = np.column_stack([msg.gx, msg.gy, msg.gz]).astype(float)
+        if t.size and f.shape == (t.size, 3) and w.shape == (t.size, 3):
+            self.imu.feed(t, f, w)
+        else:
+            self.health.count("malformed_imu_samples")
+
+    def on_sim_pose(self, msg: Any) -> None:
+        if self.camera is not None and hasattr(self.camera, "set_pose"):
+            q = msg.pose.orientation
+            pos = msg.pose.position
+            self.camera.set_pose(np.array([pos.x, pos.y, pos.z]), np.array([q.w, q.x, q.y, q.z]))
+
+    def _publish_ignite(self, t_s: float) -> None:
+        if self._events_pub is None:
+            return
+        ev = self._Event()
+        sec = math.floor(t_s)
+        ev.header.stamp.sec, ev.header.stamp.nanosec = int(sec), min(round((t_s - sec) * 1e9), 999_999_999)
+        ev.header.frame_id = "bot"
+        ev.event = self._Event.EVENT_IGNITE
+        self._events_pub.publish(ev)
+
+    # --- timers --------------------------------------------------------------------------------------
+    def on_poll(self) -> None:
+        """Read the IMU, step the core, fire if it says so, stream rates; then serve the link."""
+        try:
+            t, a, g = self.imu.read()
+        except BackendError as exc:
+            self.health.error(type(exc).__name__, f"IMU read: {exc}")
+            t = np.zeros(0)
+        if t.size:
+            self._step(t, a, g)
+        self.igniter.service(self.core.last_t)
+        self._serve_link()
+
+    def _step(self, t: Any, a: Any, g: Any) -> None:
+        try:
+            res = self.core.step(t, a, g)
+        except ImuBlockError as exc:
+            self.health.error(type(exc).__name__, f"IMU block refused: {exc}")
+            return
+        if res.ignition is not None:
+            try:
+                self.igniter.fire(res.ignition.t_s)
+                self.health.count("ignitions")
+            except BackendError as exc:
+                self.health.error(type(exc).__name__, f"IGNITER FAILED: {exc}")
+        for tr in res.transitions:
+            self._on_transition(tr)
+        self._stream(t, a, g)
+
+    def _stream(self, t: Any, a: Any, g: Any) -> None:
+        from speer_common.link.packets import ImuSample, RateSample
+
+        p = self.params
+        rate_hz, imu_hz = float(p["gyro_stream_hz"]), float(p["imu_telemetry_hz"])
+        if rate_hz > 0 and self.core.state in IN_LAUNCHER and self.core.gyro_calibrated:
+            wc = self.core.corrected_gyro(g)
+            for i in np.nonzero(t >= self._next_rate_t)[0][:1]:  # the first sample due, then one per period
+                self.link.send_rate(RateSample(float(t[i]), (float(wc[i, 0]), float(wc[i, 1]), float(wc[i, 2]))))
+                self._next_rate_t = float(t[i]) + 1.0 / rate_hz
+        if imu_hz > 0 and t[-1] >= self._next_imu_t:
+            i = int(np.argmax(t >= self._next_imu_t))
+            acc, gyr = a[i], g[i]
+            self.link.send_imu(ImuSample(float(t[i]), tuple(map(float, acc)), tuple(map(float, gyr))))  # type: ignore[arg-type]
+            self._next_imu_t = float(t[i]) + 1.0 / imu_hz
+
+    def _on_transition(self, tr: Transition) -> None:
+        self._last_reason = tr.reason
+        self.get_logger().info(f"{tr.old.name} -> {tr.new.name} at {tr.t_s:.4f} s: {tr.reason}")
+        self.on_telemetry()
+        if tr.new in FLIGHT_OVER and not self._log_sent:
+            self._send_flight_log()
+
+    def _send_flight_log(self) -> None:
+        log = {
+            "transitions": [x.to_dict() for x in self.core.log],
+            "inhibit_events": [{"t_s": ts, "inhibit": n, "reason": r} for ts, n, r in self.core.inhibit_log],
+            "counters": self.core.status().counters,
+        }
+        try:
+            self.link.store_file("flight_log.json", json.dumps(log, indent=2, allow_nan=True).encode())
+            self._log_sent = True
+        except OSError as exc:
+            self.health.error(type(exc).__name__, f"flight log: {exc}")
+
+    def _serve_link(self) -> None:
+        from speer_common.link.commands import Arm, Disarm, PlanUpload, TrimCommand
+        from speer_common.link.errors import LinkError
+
+        try:
+            cmds = self.link.poll()
+        except (LinkError, OSError) as exc:
+            self.health.error(type(exc).__name__, f"link poll: {exc}")
+            return
+        for cmd in cmds:
+            checksum = ""
+            res: Any = None
+            if isinstance(cmd, PlanUpload):
+                try:
+                    res = self.core.load_plan(IgnitionPlan.from_dict(cmd.plan))
+                except PlanError as exc:
+                    self.core.counters["plans_refused"] += 1
+                    ok, why = False, f"plan refused: {exc}"
+                else:
+                    ok, why, checksum = res.accepted, res.reason, res.checksum
+            elif isinstance(cmd, Arm):
+                res = self.core.arm(cmd.plan_id)
+                ok, why, checksum = res.accepted, res.reason, res.checksum
+            elif isinstance(cmd, Disarm):
+                res = self.core.disarm()
+                ok, why = res.accepted, res.reason
+            elif isinstance(cmd, TrimCommand):
+                res = self.core.trim(cmd.plan_id, cmd.ignition_time_s, cmd.trim_s)
+                ok, why = res.accepted, res.reason
+            else:
+                continue
+            inh = self.core.inhibits()
+            self.link.ack(
+                cmd,
+                ok,
+                why,
+                plan_checksum=checksum or self.core.plan_checksum,
+                state=int(self.core.state),
+                armed=inh.armed,
+                launch_detected=inh.launch_detected,
+                free_fall_confirmed=inh.free_fall_confirmed,
+            )
+            self.health.count("commands_accepted" if ok else "commands_refused")
+            tr = getattr(res, "transition", None) if ok else None
+            if tr is not None:
+                self._on_transition(tr)
+
+    def on_telemetry(self) -> None:
+        from speer_common.link.packets import StateReport
+
+        st = self.core.status()
+        inh = st.inhibits
+        report = StateReport(
+            bot_time_s=st.t_s if math.isfinite(st.t_s) else 0.0,
+            state=int(st.state),
+            plan_id=st.plan_id,
+            armed=inh.armed,
+            launch_detected=inh.launch_detected,
+            free_fall_confirmed=inh.free_fall_confirmed,
+            free_fall_duration_s=inh.free_fall_duration_s,
+            launch_pulse_peak_mps2=inh.launch_pulse_peak_mps2,
+            time_since_launch_s=st.time_since_exit_s,
+            measured_launch_speed_mps=st.measured_launch_speed_mps,
+            ignition_time_s=st.ignition_time_s,
+            spin_rate_radps=st.spin_rate_radps,
+            battery_voltage_v=math.nan,
+            rssi_dbm=self.rssi_dbm,
+            registration_status=self.registration,
+            last_safing_reason=inh.last_safing_reason,
+            transition_reason=self._last_reason,
+        )
+        self.link.send_state(report)
+        for k, v in st.counters.items():
+            self.health.set_value(f"core/{k}", v)
+        self.health.set_value("state", st.state.name)
+        self.health.set_value("held_inhibit", self.core.held_inhibit() or "none")
+
+    def on_camera(self) -> None:
+        if (
+            self.camera is None
+            or float(self.params["camera_hz"]) <= 0.0
+            or self.core.state in (State.SAFE, State.PLAN_LOADED)
+        ):
+            return
+        try:
+            frame = self.camera.read()
+        except BackendError as exc:
+            self.health.error(type(exc).__name__, f"camera: {exc}")
+            return
+        if frame is not None:
+            self.link.store_jpeg(f"cam0_{self._frames:06d}.jpg", frame)
+            self._frames += 1
+
+    def on_modem(self) -> None:
+        try:
+            status = self.modem.read_status()
+        except BackendError as exc:
+            self.health.error(type(exc).__name__, f"modem: {exc}")
+            return
+        self.rssi_dbm, self.registration = float(status.rssi_dbm), int(status.registration_status)
+
+    def destroy_node(self) -> None:
+        """Safe the igniter line first, whatever else fails."""
+        try:
+            self.igniter.safe()
+            self.igniter.close()
+        finally:
+            for dev in (self.imu, self.camera, self.modem):
+                if dev is not None:
+                    try:
+                        dev.close()
+                    except BackendError as exc:
+                        self.get_logger().warning(f"close: {exc}")
+            if hasattr(self.link, "close"):
+                self.link.close()
+            super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    from speer_common.node_main import run_node
+
+    return run_node(BotNode, args)

@@ -1,0 +1,183 @@
+"""bot_node end to end on its sim backends: the world's true IMU samples in (as sim/imu_samples
+carries them), the real link (BotLink over loopback UDP, the launcher's GroundLink on the other
+end signing the commands), the ignition out as a stamped EVENT_IGNITE on /sim/actuator_events.
+
+The node's timer callbacks are called directly (STYLE.md: F Prime testers call their schedIn),
+so the test, not the machine's load, sets the pace; the ROS wiring is checked by a subscriber.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from speer_bot.flight.states import State
+from speer_bot.link import BotLink, BotLinkConfig
+from speer_bot.nodes.bot_node import BotNode
+from speer_common.ignition_plan import IgnitionPlan, from_solution
+from speer_common.link import auth, commands
+from speer_common.link.packets import RateSample, StateReport
+from speer_launcher.link.ground import GroundEvents, GroundLink, GroundLinkConfig
+from speer_sim.campaign import imu_log
+from speer_sim.campaign import montecarlo as mc
+from speer_sim.world import scenario
+
+KEY = auth.load_key("keys/sim_test_link.key")
+ODR = 1660.0
+RELEASE_S = 1.0
+SPIN_S = 0.6
+
+
+@pytest.fixture(scope="module")
+def flight() -> tuple[Any, IgnitionPlan, Any]:
+    """The world's true samples of one unignited flight (what sim/imu_samples carries), its plan."""
+    sc = scenario.load("test_pit_40m")
+    r, el = mc.measure(sc, mc.Draws.none(1))
+    sol = mc.plan_all(sc, r, el, "finite", None, 1)[0]
+    assert sol is not None and sol.feasible
+    plan = from_solution(sol, plan_id=3)
+    world = imu_log.launched_world(sc, sol, seed=2, release_at_s=RELEASE_S, spin_start_s=SPIN_S, odr_hz=ODR)
+    assert world.release_t is not None
+    world.advance(world.release_t + plan.ignition_time_s + 1.0)
+    _k, t, f, w = world.take_imu_samples()
+    return (world, t, f, w), plan, sol
+
+
+class Rig:
+    def __init__(self, tmp: Path, ros_context: Any, executor: Any, overrides: dict[str, Any] | None = None) -> None:
+        self.ground = GroundLink(KEY, GroundLinkConfig(tmp / "down", bind_host="127.0.0.1", bind_port=0, bot_port=0))
+        self.bot_link = BotLink(
+            KEY, BotLinkConfig(tmp / "store", bind_host="127.0.0.1", bind_port=0, ground_port=self.ground.local_port)
+        )
+        self.ground.bot_address = ("127.0.0.1", self.bot_link.local_port)
+        from rclpy.parameter import Parameter
+
+        params = [Parameter(k, value=v) for k, v in {"camera_backend": "none", **(overrides or {})}.items()]
+        self.node = BotNode(link=self.bot_link, context=ros_context, parameter_overrides=params)
+        executor.add_node(self.node)
+        self.events: list[GroundEvents] = []
+
+    def command(self, make: Callable[[int], commands.Command], what: str) -> commands.Ack:
+        counter = self.ground.submit(make, timeout_s=5.0)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            self.node.on_poll()
+            ev = self.ground.poll()
+            self.events.append(ev)
+            for res in ev.results:
+                if res.counter == counter:
+                    assert res.ack is not None, f"{what}: no ack"
+                    return res.ack
+            time.sleep(0.002)
+        pytest.fail(f"{what}: no answer")
+
+    def feed(self, world: Any, t0: float, t1: float, until: Callable[[], bool] | None = None) -> None:
+        """The world's true samples on its grid, in 50 ms messages, then a poll, as in flight."""
+        _w, ts, fs, ws = world
+        k0, k1 = int(np.searchsorted(ts, t0)), int(np.searchsorted(ts, t1))
+        for k in range(k0, k1, 83):
+            sl = slice(k, min(k + 83, k1))
+            t, f, w = ts[sl], fs[sl], ws[sl]
+            msg = SimpleNamespace(t_s=t, ax=f[:, 0], ay=f[:, 1], az=f[:, 2], gx=w[:, 0], gy=w[:, 1], gz=w[:, 2])
+            self.node.on_sim_imu(msg)
+            self.node.on_poll()
+            self.events.append(self.ground.poll())
+            if until is not None and until():
+                return
+
+    def telemetry(self, kind: type) -> list[Any]:
+        return [r.payload for ev in self.events for r in ev.telemetry if isinstance(r.payload, kind)]
+
+
+def _plan_upload(plan: IgnitionPlan) -> Callable[[int], commands.Command]:
+    return lambda n: commands.PlanUpload(n, plan.to_dict())
+
+
+def test_a_simulated_flight_through_the_link(flight, tmp_path: Path, ros_context, executor, spin_until) -> None:  # type: ignore[no-untyped-def]
+    world, plan, _sol = flight
+    from rclpy.node import Node
+    from speer_msgs.msg import ActuatorEvent
+
+    rig = Rig(tmp_path, ros_context, executor)
+    watcher = Node("watcher", context=ros_context)
+    executor.add_node(watcher)
+    got: list[Any] = []
+    watcher.create_subscription(ActuatorEvent, "/sim/actuator_events", got.append, 10)
+    ack = rig.command(_plan_upload(plan), "plan upload")
+    assert ack.accepted and ack.plan_checksum == plan.checksum()  # the checksum echoed to the launcher
+    rig.feed(world, 0.0, 0.5)  # at rest: the gyro calibrates
+    ack = rig.command(lambda n: commands.Arm(n, plan.plan_id), "arm")
+    assert ack.accepted and ack.armed and ack.state == State.ARMED
+    rig.feed(world, 0.5, RELEASE_S)  # spinning in the wheels: the rates stream for the spin loop
+    rates = rig.telemetry(RateSample)
+    assert len(rates) >= 5
+    spin = world[0].record.body_rate_radps
+    np.testing.assert_allclose(np.mean([r.gyro_radps for r in rates[-3:]], axis=0), spin, atol=0.02)
+    # forged trims never reach the core: the link drops them and counts them
+    forged = GroundLink(
+        auth.LinkKey(b"\x01" * 32, Path("forged.key"), True),
+        GroundLinkConfig(tmp_path / "f", bind_host="127.0.0.1", bind_port=0, bot_port=rig.bot_link.local_port),
+    )
+    forged.submit(lambda n: commands.TrimCommand(n, plan.plan_id, 1, plan.ignition_time_s + 0.05, 0.05, 0.01), 1.0)
+    rig.feed(world, RELEASE_S, RELEASE_S + 2.0)
+    assert rig.node.core.state == State.COAST
+    assert rig.bot_link.stats["forged"] >= 1 and rig.node.core.trims.accepted == 0
+    trim = 0.0421
+    ack = rig.command(
+        lambda n: commands.TrimCommand(n, plan.plan_id, 2, plan.ignition_time_s + trim, trim, 0.005), "trim"
+    )
+    assert ack.accepted and rig.node.core.trim_s == pytest.approx(trim, abs=1e-12)
+    rig.feed(world, RELEASE_S + 2.0, RELEASE_S + 9.0, until=lambda: rig.node.core.state == State.BURN)
+    ign = rig.node.core.ignition
+    assert ign is not None and rig.node.igniter.fired_at == [ign.t_s]
+    ideal = world[0].release_t + plan.ignition_time_s + trim  # true separation + plan + trim
+    assert abs(ign.t_s - ideal) <= 1.0 / ODR
+    spin_until(lambda: bool(got), 10.0, "EVENT_IGNITE on /sim/actuator_events")
+    ev = got[0]
+    assert ev.event == ActuatorEvent.EVENT_IGNITE
+    assert ev.header.stamp.sec + ev.header.stamp.nanosec * 1e-9 == pytest.approx(ign.t_s, abs=1e-9)
+    rig.node.on_telemetry()
+    rig.events.append(rig.ground.poll())
+    states = rig.telemetry(StateReport)
+    assert states and states[-1].state == State.BURN and states[-1].armed and states[-1].free_fall_confirmed
+    assert "IGNITION" in states[-1].transition_reason
+
+
+def test_a_launch_without_arming_never_fires(flight, tmp_path: Path, ros_context, executor) -> None:  # type: ignore[no-untyped-def]
+    world, plan, _sol = flight
+    rig = Rig(tmp_path, ros_context, executor)
+    assert rig.command(_plan_upload(plan), "plan upload").accepted
+    rig.feed(world, 0.0, RELEASE_S + 2.0)
+    assert rig.node.core.state == State.SAFED and rig.node.igniter.fired_at == []
+    ack = rig.command(lambda n: commands.Arm(n, plan.plan_id), "arm in flight")
+    assert not ack.accepted and "not in PLAN_LOADED" in ack.message
+
+
+def test_bad_plans_are_refused_over_the_link(flight, tmp_path: Path, ros_context, executor) -> None:  # type: ignore[no-untyped-def]
+    _world, plan, _sol = flight
+    rig = Rig(tmp_path, ros_context, executor)
+    outside = replace(plan, ignition_time_s=plan.max_coast_time_s + 1.0)
+    ack = rig.command(_plan_upload(outside), "plan outside the coast")
+    assert not ack.accepted and "outside the coast" in ack.message
+    ack = rig.command(lambda n: commands.Arm(n, plan.plan_id), "arm without a plan")
+    assert not ack.accepted and rig.node.core.state == State.SAFE
+
+
+def test_an_imu_with_the_wrong_who_am_i_stops_the_node_at_start(ros_context: Any) -> None:
+    from rclpy.parameter import Parameter
+
+    from speer_common.errors import StartupError
+
+    with pytest.raises(StartupError, match=r"I2C bus|WHO_AM_I"):
+        BotNode(
+            link=SimpleNamespace(close=lambda: None),
+            context=ros_context,
+            parameter_overrides=[Parameter("imu_backend", value="lsm6dsox_i2c"), Parameter("i2c_bus", value=31)],
+        )
