@@ -7,7 +7,7 @@
    within 0.5 % of the setpoints (to the end of a 12 s run); (b) closed on a simulated bot gyro
    (the world's transfer with 2 % wheel slips drawn per seed, residual bias 0.005 rad/s, noise
    0.002 rad/s, 40 ms latency, 100 Hz) with the closed-loop core, to the core's hold at 0.5 % /
-   0.2 deg, and the true body-rate error at the end of the run.
+   0.2 deg, and the true body-rate error (mean over the run's last 0.5 s).
 2. Jitter: the spin node (sim backends) in an rclpy executor at its 50 Hz for `--seconds`, with a
    busy-loop process loading the other core; periods between control callbacks, p50/p99.
 
@@ -67,6 +67,7 @@ def settle(seed: int, wheels: tuple[float, float], geom: SpinGeometry, gyro: boo
                0.0)
     dt, t, t_in_band, next_gyro = 1.0 / RATE_HZ, 0.0, math.nan, 0.0
     pending: deque[tuple[float, np.ndarray]] = deque()
+    tail: deque[np.ndarray] = deque(maxlen=round(0.5 * RATE_HZ))  # the true body rate, last 0.5 s
     drive.command((1500e-6, 1500e-6), 0.0)
     out = None
     while t < 12.0:  # past the hold: the core keeps holding, the true speeds keep being watched
@@ -84,11 +85,11 @@ def settle(seed: int, wheels: tuple[float, float], geom: SpinGeometry, gyro: boo
         if core.commands is not None:
             drive.command((pulse_for_speed(core.commands[0]), pulse_for_speed(core.commands[1])), t)
         true_w = plant.speeds()
+        tail.append(body_rates(true_w[0], true_w[1], slips[0], slips[1], geom.bot_radius_m, geom.wheel_radius_m)[0])
         inside = all(abs(a - b) <= 0.005 * max(abs(b), 1.0) for a, b in zip(true_w, core.setpoints, strict=True))
         t_in_band = (t if math.isnan(t_in_band) else t_in_band) if inside else math.nan
     assert out is not None and out.success, out.message if out else "no outcome"
-    w = plant.speeds()
-    true = body_rates(w[0], w[1], slips[0], slips[1], geom.bot_radius_m, geom.wheel_radius_m)[0]
+    true = np.mean(np.asarray(tail), axis=0)  # what the bot holds, over the last 0.5 s
     return {
         "hold_start_s": out.settle_time_s,
         "true_speeds_within_0p5pct_s": t_in_band,

@@ -50,7 +50,7 @@ def spin_plan(target: Vec3, start_radps: tuple[float, float]) -> LaunchSolution:
 
 
 class ClosedLoopGyro:
-    """GyroLoop over SpinLoop. Its convergence tolerance (vector error over |omega|) is half the
+    """GyroLoop over SpinLoop. Its convergence tolerance (vector error over |omega|) is a quarter of the
     tighter of the goal's magnitude and direction tolerances, so its converged spin passes the
     goal's hold check with margin for noise."""
 
@@ -62,7 +62,7 @@ class ClosedLoopGyro:
             calibration_s=0.8 * goal.calibrate_s,
             settle_s=0.3,
             average_s=0.5,
-            tolerance_rel=0.5 * min(goal.rate_tolerance_rel, goal.direction_tolerance_rad),
+            tolerance_rel=0.25 * min(goal.rate_tolerance_rel, goal.direction_tolerance_rad),
         )
         self.loop = SpinLoop(spin_plan(target, start_radps), attitude_onto_x(target), self.config)
 
