@@ -116,7 +116,8 @@ class SpinLoop:
     reason: str = ""
     _t_cmd: float = -math.inf
     _measured: FloatArray | None = None
-    _pending: list[RateSample] = field(default_factory=list)
+    _pending_t: list[FloatArray] = field(default_factory=list)
+    _pending_r: list[FloatArray] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         p = self.plan
@@ -139,6 +140,10 @@ class SpinLoop:
     def calibrate(self, samples: Sequence[RateSample]) -> SpinLoopStatus:
         """Bias from samples at rest (wheels stopped), covering at least calibration_s."""
         r, t = self._arrays(samples)
+        return self.calibrate_arrays(t, r)
+
+    def calibrate_arrays(self, t: FloatArray, r: FloatArray | None) -> SpinLoopStatus:
+        """calibrate() for samples as arrays: stamps (K,) and rates (K, 3), finite."""
         if r is None or t.size < self.config.min_samples or float(t.max() - t.min()) < self.config.calibration_s:
             self.state, self.reason = FAILED, (
                 f"calibration needs {self.config.calibration_s:g} s of rest samples, got "
@@ -167,7 +172,7 @@ class SpinLoop:
             self.reason = f"plan's wheel commands {self.commands} exceed the servo limit {lim:.2f} rad/s"
             return self.status()
         self.state, self._t_cmd = SPINNING, float(now_s)
-        self._pending = []
+        self._pending_t, self._pending_r = [], []
         return self.status()
 
     def update(self, samples: Sequence[RateSample], now_s: float) -> SpinLoopStatus:
@@ -175,10 +180,21 @@ class SpinLoop:
         is in. Returns the status (wheel_commands_radps is what the wheels must now run at)."""
         if self.state != SPINNING:
             return self.status()
+        r, t = self._arrays(samples)
+        return self.update_arrays(t, r, now_s)
+
+    def update_arrays(self, t_new: FloatArray, r_new: FloatArray | None, now_s: float) -> SpinLoopStatus:
+        """update() for samples as arrays: stamps (K,) and rates (K, 3), finite."""
+        if self.state != SPINNING:
+            return self.status()
         settled = self._t_cmd + self.config.settle_s
-        self._pending.extend(s for s in samples if s.stamp_s >= settled)
-        r, t = self._arrays(self._pending)
-        if r is None or t.size < self.config.min_samples or float(t.max() - settled) < self.config.average_s:
+        if r_new is not None and t_new.size:
+            keep = t_new >= settled
+            self._pending_t.append(t_new[keep])
+            self._pending_r.append(r_new[keep])
+        t = np.concatenate(self._pending_t) if self._pending_t else np.zeros(0)
+        r = np.concatenate(self._pending_r) if self._pending_r else np.zeros((0, 3))
+        if t.size < self.config.min_samples or float(t.max() - settled) < self.config.average_s:
             return self.status()
         assert self.bias is not None
         meas = np.mean(r, axis=0) - self.bias
@@ -217,17 +233,22 @@ class SpinLoop:
             return self.status()
         self.commands = (float(new[0]), float(new[1]))
         self.corrections += 1
-        self._t_cmd, self._pending = float(now_s), []
+        self._t_cmd, self._pending_t, self._pending_r = float(now_s), [], []
         return self.status()
 
     # ------------------------------------------------------------------ helpers
 
     @staticmethod
     def _arrays(samples: Sequence[RateSample]) -> tuple[FloatArray | None, FloatArray]:
-        good = [s for s in samples if math.isfinite(s.stamp_s) and all(math.isfinite(v) for v in s.rate_radps)]
-        if not good:
+        """(rates (K, 3), stamps (K,)) of the finite samples; (None, empty) if there are none."""
+        if not samples:
             return None, np.zeros(0)
-        return np.array([s.rate_radps for s in good], dtype=float), np.array([s.stamp_s for s in good], dtype=float)
+        r = np.array([s.rate_radps for s in samples], dtype=float).reshape(-1, 3)
+        t = np.array([s.stamp_s for s in samples], dtype=float)
+        ok = np.isfinite(t) & np.all(np.isfinite(r), axis=1)
+        if not ok.any():
+            return None, np.zeros(0)
+        return r[ok], t[ok]
 
     def status(self) -> SpinLoopStatus:
         m = self._measured

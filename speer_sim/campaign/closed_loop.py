@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from speer_common.exit_speed import ExitSpeedEstimate, bot_imu, light_gate
 from speer_common.plan import BotParams, LauncherParams, LaunchSolution
 from speer_common.trim import TrimPolicy
-from speer_launcher.control.spin_loop import SPINNING, RateSample, SpinLoop, SpinLoopConfig
+from speer_launcher.control.spin_loop import SPINNING, SpinLoop, SpinLoopConfig
 from speer_launcher.flight_dynamics.margin import ErrorBudget, config_with_margin, height_sigma_m
 from speer_launcher.flight_dynamics.retime import retime
 from speer_launcher.flight_dynamics.solver import SolverConfig
@@ -106,15 +106,14 @@ def _select(obj: Any, sl: slice) -> Any:
 # ---------------------------------------------------------------- spin loop against the gyro
 
 
-def _gyro_samples(
-    t: FloatArray, rate: FloatArray, bias: FloatArray, sigma: float, rng: np.random.Generator
-) -> list[RateSample]:
-    r = rate + bias + rng.normal(0.0, sigma, rate.shape)
-    return [RateSample(float(ti), (float(a), float(b), float(c))) for ti, (a, b, c) in zip(t, r, strict=True)]
+def _gyro_samples(rate: FloatArray, bias: FloatArray, sigma: float, rng: np.random.Generator) -> FloatArray:
+    """What the gyro stream carries (K, 3): true body rate + bias + white noise at the stream's ODR."""
+    return rate + bias + rng.normal(0.0, sigma, rate.shape)
 
 
 def spin_up(
     plan: LaunchSolution,
+    q_load: FloatArray,
     slip: tuple[float, float],
     bias: FloatArray,
     drift: FloatArray,
@@ -124,13 +123,14 @@ def spin_up(
     noise: NoiseModel,
     rng: np.random.Generator,
 ) -> tuple[tuple[float, float], str]:
-    """The SpinLoop core run against the simulated gyro; returns (final wheel commands, loop state)."""
+    """The SpinLoop core run against the simulated gyro (q_load: the plan's loading attitude); returns
+    (final wheel commands, loop state)."""
     r_bot, r_wheel = truth_radii
     hz = params.gyro_stream_hz
     sigma = math.radians(noise.gyro_noise_density_mdps_rthz * 1e-3) * math.sqrt(hz / 2.0)
-    loop = SpinLoop(plan, montecarlo.plan_loading_attitude(plan), cfg)
+    loop = SpinLoop(plan, q_load, cfg)
     t_rest = np.arange(0.0, cfg.calibration_s + 0.2, 1.0 / hz)
-    st = loop.calibrate(_gyro_samples(t_rest, np.zeros((t_rest.size, 3)), bias, sigma, rng))
+    st = loop.calibrate_arrays(t_rest, _gyro_samples(np.zeros((t_rest.size, 3)), bias, sigma, rng))
     if st.state != "calibrating":
         return plan.wheel_speeds_radps, st.state
     b_spin = bias + drift
@@ -147,7 +147,7 @@ def spin_up(
         w = w_cmd[None, :] + (w_prev - w_cmd)[None, :] * lag
         rate = body_rates(w[:, 0], w[:, 1], slip[0], slip[1], r_bot, r_wheel)
         now = float(ts[-1]) + params.rate_link_latency_s
-        st = loop.update(_gyro_samples(ts, rate, b_spin, sigma, rng), now)
+        st = loop.update_arrays(ts, _gyro_samples(rate, b_spin, sigma, rng), now)
         new = np.array(st.wheel_commands_radps)
         if not np.array_equal(new, w_cmd):
             settle = 1.0 - math.exp(-params.rate_link_latency_s / params.wheel_time_constant_s)
@@ -156,9 +156,8 @@ def spin_up(
     return (float(w_cmd[0]), float(w_cmd[1])), st.state
 
 
-def target_body_rate(plan: LaunchSolution) -> FloatArray:
-    """The body rate the plan wants (loading attitude, spin_loop.py's target)."""
-    q = montecarlo.plan_loading_attitude(plan)
+def target_body_rate(plan: LaunchSolution, q: FloatArray) -> FloatArray:
+    """The body rate the plan wants given its loading attitude q (spin_loop.py's target)."""
     a = np.array([math.cos(plan.thrust_axis_rad), 0.0, math.sin(plan.thrust_axis_rad)])
     return np.asarray(quat_rotate(quat_conj(q), plan.spin_rate_radps * a), dtype=float)
 
@@ -341,15 +340,17 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
             flown_plans.append(p)
             continue
         w = p.wheel_speeds_radps
+        q_load = montecarlo.plan_loading_attitude(p)
         if closed:
-            w, state = spin_up(p, (float(d.slip0[i]), float(d.slip1[i])), ld.gyro_bias_radps[i], ld.gyro_drift_radps[i],
-                               radii, spin_cfg, task.params, sc.noise, rng)
+            slips = (float(d.slip0[i]), float(d.slip1[i]))
+            w, state = spin_up(p, q_load, slips, ld.gyro_bias_radps[i], ld.gyro_drift_radps[i], radii, spin_cfg,
+                               task.params, sc.noise, rng)
             states[state] = states.get(state, 0) + 1
             p = replace(p, wheel_speeds_radps=w)
         lim = truth.launcher.wheel_max_speed_radps
         wc = np.clip(np.array(w), -lim, lim)
         true_rate = body_rates(wc[0], wc[1], d.slip0[i], d.slip1[i], *radii)[0]
-        spin_err[i] = float(np.linalg.norm(true_rate - target_body_rate(p)))
+        spin_err[i] = float(np.linalg.norm(true_rate - target_body_rate(p, q_load)))
         flown_plans.append(p)
     exit_err = np.full(n, np.nan)
     trims = np.full(n, np.nan)
