@@ -596,7 +596,8 @@ def _execute(tasks: list[ChunkTask], workers: int, scheduler: str | None, show: 
 
     cluster: LocalCluster | None = None
     if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None)
         client = Client(cluster)
     else:
         client = Client(scheduler)
