@@ -72,7 +72,7 @@ class LoopParams:
     rate_link_latency_s: float = 0.08
     wheel_time_constant_s: float = 0.15  # wheel servo response to a new speed
     bot_clock_sigma_s: float = 0.5e-3  # the bot's detected tube exit (bot_timing: ~0.3 ms), for the budget
-    confidence_sigma: float = 1.5
+    confidence_sigma: float = 1.0
     trim_policy: TrimPolicy = field(default_factory=TrimPolicy)
 
 
