@@ -26,7 +26,7 @@ def _detect(
     sc = scenario.load("test_pit_40m")
     tr = sc.truth
     x = np.full(n, compression)
-    st = launch(tr.spring(), x, np.full(n, 0.92), THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
+    st = launch(tr.spring(), x, THETA, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
     q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
     w_b = np.tile([0.0, 1.5, 3.0], (n, 1))
     ph = np.linspace(0.0, 1.0, n, endpoint=False) if phase is None else phase
@@ -83,11 +83,19 @@ def test_a_stroke_too_weak_to_detect_never_ignites() -> None:
 
 
 def test_ignition_counts_from_the_detected_exit_plus_the_correction_hook() -> None:
-    det, _ = _detect(4, 1660.0)
-    t = ignition_after_exit_s(np.full(4, 8.0), det)
-    assert np.allclose(t, 8.0 + det.exit_error_s)
-    corrected = ignition_after_exit_s(np.full(4, 8.0), det, lambda d: np.full(4, 0.002))
-    assert np.allclose(corrected, t + 0.002)
+    """The bot can only start its clock on one of its own IMU samples: counted back from the latch,
+    ignition - 8 s (and - 2 ms with the correction) falls on that run's sample grid (phase + k) / ODR;
+    and physically near the true separation: the push falls through 10 m/s^2 ~0.8 ms before it, the
+    sample period adds up to 0.6 ms."""
+    n, odr = 8, 1660.0
+    det, stroke = _detect(n, odr)
+    phase = np.linspace(0.0, 1.0, n, endpoint=False)
+    for corr in (None, 0.002):
+        hook = None if corr is None else (lambda d, c=corr: np.full(n, c))
+        t = ignition_after_exit_s(np.full(n, 8.0), det, hook)
+        k = (t + stroke - 8.0 - (corr or 0.0)) * odr - phase  # samples since the latch opened
+        np.testing.assert_allclose(k, np.round(k), atol=1e-6)
+        assert np.all((t - 8.0 - (corr or 0.0) > -1.0e-3) & (t - 8.0 - (corr or 0.0) < 0.6e-3))
 
 
 def test_monte_carlo_reports_the_bot_clock() -> None:
@@ -135,7 +143,7 @@ def test_the_bot_clock_and_the_world_imu_see_one_in_tube_specific_force() -> Non
     np.testing.assert_allclose(across, np.broadcast_to(up - np.sum(up * tube, axis=-1)[..., None] * tube, f.shape))
     sc = scenario.load("test_pit_40m")
     tr = sc.truth
-    st = launch(tr.spring(), np.array([0.058]), np.array([0.92]), THETA, tr.bot.mass_kg, g, record_pulse=True)
+    st = launch(tr.spring(), np.array([0.058]), THETA, tr.bot.mass_kg, g, record_pulse=True)
     t_sep = float(st.stroke_time_s[0])
     q0 = np.array([math.cos(0.4), 0.0, math.sin(0.4), 0.0])
     imu = ImuTruth(
