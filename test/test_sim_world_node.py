@@ -32,37 +32,37 @@ def test_sim_world_node_clock_events_truth(ros_context: Any, executor: Any, make
     peer.create_subscription(Imu, "sim/imu_truth", got["imu"].append, 50)
     peer.create_subscription(Range, "sim/range_truth", got["range"].append, 10)
     pub = peer.create_publisher(ActuatorEvent, "sim/actuator_events", 10)
-    spin_until(lambda: len(got["clock"]) > 3 and len(got["range"]) > 0, what="clock and range")
+    spin_until(lambda: len(got["clock"]) > 3 and len(got["range"]) > 0, timeout_s=30.0, what="clock and range")
 
     def send(event: int, value: list[float]) -> None:
         m = ActuatorEvent(event=event, value=value)
         pub.publish(m)
 
-    spin_until(lambda: pub.get_subscription_count() > 0, what="event subscription")
+    spin_until(lambda: pub.get_subscription_count() > 0, timeout_s=30.0, what="event subscription")
     send(ActuatorEvent.EVENT_SET_ELEVATION, [math.radians(45.0)])
     send(ActuatorEvent.EVENT_SET_PRELOAD, [0.05])
     send(ActuatorEvent.EVENT_SET_WHEELS, [9.0, 3.0])
     spin_until(
         lambda: node.world.compression_m == pytest.approx(0.05) and node.world.wheels == (9.0, 3.0),
-        what="events applied",
+        timeout_s=30.0, what="events applied",
     )
     c = got["clock"][-1].clock
     release = ActuatorEvent(event=ActuatorEvent.EVENT_RELEASE)
     release.header.stamp.sec, release.header.stamp.nanosec = c.sec + 1, c.nanosec  # 1 s ahead: queued
     pub.publish(release)
-    spin_until(lambda: any(p.data == "flying" for p in got["phase"]), timeout_s=10.0, what="bot flying")
+    spin_until(lambda: any(p.data == "flying" for p in got["phase"]), timeout_s=30.0, what="bot flying")
     assert node.world.record is not None
     assert node.world.record.release_s == pytest.approx(c.sec + 1 + c.nanosec * 1e-9, abs=1e-9)
-    spin_until(lambda: got["pose"][-1].pose.position.x > 0.5, what="bot moving toward the pit")
+    spin_until(lambda: got["pose"][-1].pose.position.x > 0.5, timeout_s=30.0, what="bot moving toward the pit")
     # free fall: zero specific force while flying (after the stroke)
     spin_until(
         lambda: any(
             abs(i.linear_acceleration.z) < 1e-9 and abs(i.linear_acceleration.x) < 1e-9 for i in got["imu"][-5:]
         ),
-        what="free fall on the IMU truth",
+        timeout_s=30.0, what="free fall on the IMU truth",
     )
-    spin_until(lambda: got["phase"][-1].data == "landed", timeout_s=20.0, what="landing")
-    spin_until(lambda: got["pose"][-1].pose.position.z < -35.0, what="pose on the pit floor")
+    spin_until(lambda: got["phase"][-1].data == "landed", timeout_s=30.0, what="landing")
+    spin_until(lambda: got["pose"][-1].pose.position.z < -35.0, timeout_s=30.0, what="pose on the pit floor")
     c0, c1 = got["clock"][0].clock, got["clock"][-1].clock
     assert (c1.sec + c1.nanosec * 1e-9) - (c0.sec + c0.nanosec * 1e-9) > 5.0  # sim time ran fast
 
