@@ -1,7 +1,11 @@
 # trajectory_solver node parameters (ROS 2 params file).
+# The solver's tuning (model, min_lip_clearance_m, lip_crossing_margin_m, auto_min_lip_clearance_m,
+# auto_spring_margin, min_turns_per_burn, spin_direction, max_touchdown_speed_mps, stop_height_m)
+# has its defaults in one place, SolverConfig (speer_launcher/flight_dynamics/config.py), which the
+# node's parameters and `speer solve` both read; add a key here only to override it, e.g.
+#     stop_height_m: 0.2           # finite: rest this high above floor contact at burn end (m)
 trajectory_solver:
   ros__parameters:
-    model: finite                  # finite | impulsive | paper
     motor: D12                     # name in config/motors/ or a path to a .eng file
     gravity_mps2: 1.62             # Moon (paper: 1.62 in the text, 1.625 in its notation table)
     auto_angle: true               # landing_site previews: the solver picks the angle (`solve` requests carry their own)
@@ -12,12 +16,4 @@ trajectory_solver:
     lip_distance_m: 5.0            # used when no scenario is given (paper's d)
     floor_depth_m: 40.0
     far_wall_distance_m: 70.0
-    min_lip_clearance_m: 0.0       # bot surface over the lip
-    lip_crossing_margin_m: 0.25    # (lip, depth) targets pass this far over the lip
-    auto_min_lip_clearance_m: 0.5  # auto angle keeps this gap
-    auto_spring_margin: 0.1        # auto angle leaves 10 % of spring travel and force unused (efficiency error, wear)
-    min_turns_per_burn: 1.0        # spin floor: |omega| >= 2 pi n / burn time
-    spin_direction: 1              # +1 / -1: sign of the spin about the mean-thrust axis
-    max_touchdown_speed_mps: 0.5   # refuse plans predicted to land faster (m/s)
-    stop_height_m: 0.0             # finite: rest this high above floor contact at burn end, then free fall (m)
     max_out_of_plane_m: 0.05       # refuse a site further than this off the launch plane (position.y or azimuth), m

@@ -14,6 +14,7 @@ import yaml
 
 from speer_common.paths import config_dir
 from speer_common.plan import BotParams, InputError, LauncherParams, PitGeometry
+from speer_common.validation import number
 
 T = TypeVar("T")
 _config_dir = config_dir  # scenario_path's parameter shadows the name
@@ -49,16 +50,7 @@ def _build(cls: type[T], data: Any, where: str, *, require_all: bool = False) ->
         raise InputError(
             f"{where}: unknown key(s) {', '.join(map(str, unknown))} (known: {', '.join(sorted(known))})"
         )
-    values: dict[str, float] = {}
-    for k, v in data.items():
-        if isinstance(v, bool) or not isinstance(v, int | float | str):
-            raise InputError(f"{where}: {k}: expected a number, got {v!r}")
-        try:
-            values[k] = float(v)
-        except ValueError:
-            raise InputError(f"{where}: {k}: expected a number, got {v!r}") from None
-        except OverflowError:  # an integer past float range (1e309 written out)
-            raise InputError(f"{where}: {k}: {str(v)[:20]}... is too large for a float") from None
+    values = {k: number(str(k), v, strings=True, source=where) for k, v in data.items()}  # YAML 1.1: 1e-3 is a str
     missing = sorted(
         f.name
         for f in fields(cls)  # type: ignore[arg-type]

@@ -10,14 +10,13 @@ land a bot hard: every rejection names the line and the reason.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from speer_common.paths import config_dir
-from speer_common.plan import InputError
+from speer_common.validation import FieldError, InputError, number
 
 
 def default_motor_dir() -> Path:
@@ -119,15 +118,11 @@ class Motor:
 
 
 def _number(text: str, what: str, where: str, *, positive: bool = False) -> float:
+    """A number column of the file (validation.number), refused as this file's error."""
     try:
-        v = float(text)
-    except ValueError:
-        raise MotorFileError(f"{where}: {what} is not a number: {text!r}") from None
-    if not math.isfinite(v):
-        raise MotorFileError(f"{where}: {what} is not finite: {text!r}")
-    if positive and v <= 0.0:
-        raise MotorFileError(f"{where}: {what} must be > 0, got {v}")
-    return v
+        return number(what, text, strings=True, positive=positive, source=where)
+    except FieldError as exc:
+        raise MotorFileError(str(exc)) from None
 
 
 def parse_eng(text: str, source: str = "<string>") -> Motor:

@@ -10,24 +10,22 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from speer_common.validation import FieldError, InputError, number
 
-class InputError(ValueError):
-    """An input (site, geometry, parameter) is malformed: NaN, infinite, out of range."""
+__all__ = [
+    "BotParams",
+    "FieldError",
+    "InputError",
+    "LaunchSite",
+    "LaunchSolution",
+    "LauncherParams",
+    "PitGeometry",
+    "require_finite",
+]
 
-
-def require_finite(name: str, value: float, *, positive: bool = False, non_negative: bool = False) -> float:
-    """Return value as float, or raise InputError naming the input."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise InputError(f"{name} must be finite, got {v}")
-    if positive and v <= 0.0:
-        raise InputError(f"{name} must be > 0, got {v}")
-    if non_negative and v < 0.0:
-        raise InputError(f"{name} must be >= 0, got {v}")
-    return v
+# The one number check (speer_common.validation.number) under the name callers of this module
+# know; the same function, not a second validator.
+require_finite = number
 
 
 @dataclass(frozen=True)
@@ -38,16 +36,16 @@ class LaunchSite:
     z_m: float
 
     def __post_init__(self) -> None:
-        require_finite("site x_m", self.x_m, positive=True)
-        require_finite("site z_m", self.z_m)
+        number("site.x_m", self.x_m, positive=True)
+        number("site.z_m", self.z_m)
 
     @classmethod
     def from_range_elevation(cls, range_m: float, elevation_rad: float) -> LaunchSite:
         """Rangefinder reading (range along boresight, elevation above horizon, below < 0)."""
-        r = require_finite("range_m", range_m, positive=True)
-        el = require_finite("elevation_rad", elevation_rad)
+        r = number("range_m", range_m, positive=True)
+        el = number("elevation_rad", elevation_rad)
         if not -math.pi / 2 < el < math.pi / 2:
-            raise InputError(f"elevation_rad must be within (-pi/2, pi/2), got {el}")
+            raise FieldError("elevation_rad", f"must be within (-pi/2, pi/2), got {el}")
         return cls(x_m=r * math.cos(el), z_m=r * math.sin(el))
 
 
@@ -69,11 +67,11 @@ class PitGeometry:
     overhang_m: float = 0.0
 
     def __post_init__(self) -> None:
-        require_finite("lip_distance_m", self.lip_distance_m, positive=True)
-        require_finite("floor_depth_m", self.floor_depth_m, positive=True)
-        require_finite("far_wall_distance_m", self.far_wall_distance_m, positive=True)
-        require_finite("lip_height_m", self.lip_height_m)
-        require_finite("overhang_m", self.overhang_m, non_negative=True)
+        number("lip_distance_m", self.lip_distance_m, positive=True)
+        number("floor_depth_m", self.floor_depth_m, positive=True)
+        number("far_wall_distance_m", self.far_wall_distance_m, positive=True)
+        number("lip_height_m", self.lip_height_m)
+        number("overhang_m", self.overhang_m, non_negative=True)
         if self.far_wall_distance_m <= self.lip_distance_m:
             raise InputError(
                 f"far_wall_distance_m ({self.far_wall_distance_m}) must exceed lip_distance_m "
@@ -88,8 +86,8 @@ class BotParams:
     radius_m: float = 0.04
 
     def __post_init__(self) -> None:
-        require_finite("bot mass_kg", self.mass_kg, positive=True)
-        require_finite("bot radius_m", self.radius_m, positive=True)
+        number("bot.mass_kg", self.mass_kg, positive=True)
+        number("bot.radius_m", self.radius_m, positive=True)
 
 
 @dataclass(frozen=True)
@@ -114,18 +112,21 @@ class LauncherParams:
         all fail the same way, naming the field."""
         for name in ("spring_constant_npm", "max_compression_m", "max_spring_force_n", "stepper_microsteps_per_m",
                      "wheel_radius_m", "wheel_max_speed_radps", "max_cone_angle_rad"):
-            require_finite(f"launcher {name}", getattr(self, name), positive=True)
+            number(f"launcher.{name}", getattr(self, name), positive=True)
         for name in ("spring_mass_kg", "plate_mass_kg"):
-            require_finite(f"launcher {name}", getattr(self, name), non_negative=True)
-        eta = require_finite("launcher spring_efficiency", self.spring_efficiency, positive=True)
+            number(f"launcher.{name}", getattr(self, name), non_negative=True)
+        eta = number("launcher.spring_efficiency", self.spring_efficiency, positive=True)
         if eta > 1.0:
-            raise InputError(f"launcher spring_efficiency must be within (0, 1], got {eta}")
-        lo = require_finite("launcher min_launch_angle_rad", self.min_launch_angle_rad, positive=True)
-        hi = require_finite("launcher max_launch_angle_rad", self.max_launch_angle_rad, positive=True)
+            raise FieldError("launcher.spring_efficiency", f"must be within (0, 1], got {eta}")
+        lo = number("launcher.min_launch_angle_rad", self.min_launch_angle_rad, positive=True)
+        hi = number("launcher.max_launch_angle_rad", self.max_launch_angle_rad, positive=True)
         if not lo < hi < math.pi / 2:
-            raise InputError(f"launcher launch angle range must satisfy 0 < min < max < pi/2, got [{lo}, {hi}]")
+            raise FieldError(
+                "launcher.min_launch_angle_rad/max_launch_angle_rad",
+                f"launch angle range must satisfy 0 < min < max < pi/2, got [{lo}, {hi}]",
+            )
         if self.max_cone_angle_rad > math.pi / 2:
-            raise InputError(f"launcher max_cone_angle_rad must be <= pi/2, got {self.max_cone_angle_rad}")
+            raise FieldError("launcher.max_cone_angle_rad", f"must be <= pi/2, got {self.max_cone_angle_rad}")
 
 @dataclass(frozen=True)
 class LaunchSolution:

@@ -190,10 +190,10 @@ def test_envelope_help_states_its_real_default(capsys):
 @pytest.mark.parametrize(
     ("line", "why"),
     [
-        ("spring_efficiency: abc", "spring_efficiency: expected a number, got 'abc'"),
-        ("spring_efficiency: true", "spring_efficiency: expected a number, got True"),
-        ("spring_efficiency: [1, 2]", "spring_efficiency: expected a number"),
-        ("spring_efficiency: 1.5", "spring_efficiency must be within (0, 1]"),
+        ("spring_efficiency: abc", "spring_efficiency: must be a number, got 'abc'"),
+        ("spring_efficiency: true", "spring_efficiency: must be a number, got True"),
+        ("spring_efficiency: [1, 2]", "spring_efficiency: must be a number, got [1, 2]"),
+        ("spring_efficiency: 1.5", "launcher.spring_efficiency: must be within (0, 1], got 1.5"),
         ("spring_eficiency: 0.9", "unknown key(s) spring_eficiency"),
         ("spring_efficiency: 1" + "0" * 400, "spring_efficiency: 10000000000000000000... is too large for a float"),
     ],

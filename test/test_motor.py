@@ -53,7 +53,7 @@ def test_accepts_an_explicit_leading_zero_point_once():
     [
         ("X1 24 70 0 0.01 0.03\n0.1 5\n0.2 0\n", ":1", "7 fields"),
         ("X1 24 70 0 0.01 0.03 A\n0.1 5\n0.1 4\n0.3 0\n", ":3", "does not increase"),
-        ("X1 24 70 0 0.01 0.03 A\n0.1 five\n0.2 0\n", ":2", "not a number"),
+        ("X1 24 70 0 0.01 0.03 A\n0.1 five\n0.2 0\n", ":2", "thrust (N): must be a number, got 'five'"),
         ("X1 24 70 0 0.01 0.03 A\n0.1 -5\n0.2 0\n", ":2", "negative thrust"),
         ("X1 24 70 0 0.01 0.03 A\n0.1 5\n0.2 3\n", ":3", "zero thrust"),
         ("X1 24 70 0 0.05 0.03 A\n0.1 5\n0.2 0\n", ":1", "exceeds total"),

@@ -186,7 +186,7 @@ def test_cli_set_and_stop_height(capsys: pytest.CaptureFixture[str]) -> None:
     # add_solver_options) makes it a value, refused by name rather than "expected one argument"
     assert main([*argv, "--stop-height", "-1e-3"]) == 2
     err = capsys.readouterr().err
-    assert "stop_height_m must be >= 0, got -0.001" in err and "expected one argument" not in err
+    assert "stop_height_m: must be >= 0, got -0.001" in err and "expected one argument" not in err
 
 
 def test_paper_80m_is_infeasible_with_a_d12() -> None:
@@ -224,8 +224,8 @@ def test_cli_json_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 @pytest.mark.parametrize(
     ("item", "words"),
     [
-        ("wheel_max_speed_radps=-3", "wheel_max_speed_radps must be > 0"),
-        ("spring_efficiency=1.5", "spring_efficiency must be within (0, 1]"),
+        ("wheel_max_speed_radps=-3", "launcher.wheel_max_speed_radps: must be > 0"),
+        ("spring_efficiency=1.5", "launcher.spring_efficiency: must be within (0, 1]"),
         ("max_launch_angle_rad=0.1", "launch angle range"),
     ],
 )

@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from speer_common.config_files import scenario_path
+from speer_common.validation import FieldError
 from speer_sim.dynamics.rigid_body import quat_rotate
 from speer_sim.dynamics.spring_launch import SpringParams, launch
 from speer_sim.dynamics.thrust import d12
@@ -20,7 +21,7 @@ from speer_sim.sensors.raycast import boresight, cast_one
 from speer_sim.world import scenario
 from speer_sim.world.actuators import Stepper, WheelServo
 from speer_sim.world.faults import FaultConfig, FaultInjector
-from speer_sim.world.noise import NoiseError, NoiseModel
+from speer_sim.world.noise import NoiseModel
 from speer_sim.world.world import ActuatorEventError, SimWorld
 
 NAMES = ("paper_80m", "marius_hills", "mare_tranquillitatis", "test_pit_40m")
@@ -56,11 +57,12 @@ def _write(tmp_path: Path, mutate) -> Path:  # type: ignore[no-untyped-def]
         (lambda d: d["terrain"].update(bogus=1), "terrain.bogus", "unknown field"),
         (lambda d: d.update(truth={"bot": {"mass": 1.1}}), "truth.bot.mass", "unknown field"),
         (lambda d: d.update(truth={"launcher": {"spring_efficiency": 1.5}}), "truth.launcher", "within (0, 1]"),
-        (lambda d: d.update(truth={"bot": {"mass_kg": "heavy"}}), "truth.bot.mass_kg", "finite number"),
+        (lambda d: d.update(truth={"bot": {"mass_kg": "heavy"}}), "truth.bot.mass_kg", "must be a number"),
         # a YAML integer too large for a float: named, not an uncaught OverflowError
-        (lambda d: d.update(truth={"bot": {"mass_kg": 10**400}}), "truth.bot.mass_kg", "finite number"),
-        (lambda d: d["noise"].update(range_m=10**400), "noise.range_m", "finite number"),
-        (lambda d: d["geometry"].update(floor_depth_m=-(10**400)), "geometry.floor_depth_m", "must be finite"),
+        (lambda d: d.update(truth={"bot": {"mass_kg": 10**400}}), "truth.bot.mass_kg", "too large for a float"),
+        (lambda d: d["noise"].update(range_m=10**400), "noise.range_m", "too large for a float"),
+        (lambda d: d["geometry"].update(floor_depth_m=-(10**400)), "geometry.floor_depth_m", "too large for a float"),
+        (lambda d: d["geometry"].update(floor_depth_m=float("nan")), "geometry.floor_depth_m", "must be finite"),
     ],
 )
 def test_bad_scenarios_name_file_field_reason(tmp_path: Path, mutate, field: str, reason: str) -> None:  # type: ignore[no-untyped-def]
@@ -83,7 +85,7 @@ def test_malformed_motor_file_is_rejected_with_its_line(tmp_path: Path) -> None:
 def test_noise_floors() -> None:
     assert NoiseModel().spring_efficiency_rel == 0.03
     assert NoiseModel.from_mapping({"wheel_slip_rel": 0.05}).wheel_slip_rel == 0.05
-    with pytest.raises(NoiseError, match="release_timing_s"):
+    with pytest.raises(FieldError, match=r"noise\.release_timing_s"):
         NoiseModel.from_mapping({"release_timing_s": 0.001})
 
 

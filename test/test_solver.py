@@ -74,16 +74,16 @@ def test_infeasible_replans_reuse_the_recommendation_work(monkeypatch):
     """A Monte Carlo re-plans one infeasible pit per run: the envelope root-find behind 'deepest
     reachable floor' is done once per (motor, gravity, lip, angle, bot, launcher, config), not per
     re-plan, and the re-plans say the same."""
-    from speer_launcher.flight_dynamics import envelope
+    from speer_launcher.flight_dynamics import refusals
 
     calls = []
-    deepest = envelope.deepest_floor
+    deepest = refusals.deepest_floor
 
     def counted(*args):
         calls.append(args)
         return deepest(*args)
 
-    monkeypatch.setattr(envelope, "deepest_floor", counted)
+    monkeypatch.setattr(refusals, "deepest_floor", counted)
     geo = PitGeometry(5.0, 80.0, 70.0)
     g = 1.6200001  # a gravity no other test uses, so the first re-plan is the first envelope call
     sols = [solve(LaunchSite(23.0 + 0.01 * k, -80.0), geo, D12, gravity_mps2=g) for k in range(5)]
@@ -286,14 +286,73 @@ def test_degenerate_sites_are_input_errors(call, name):
         call()
 
 
-def test_auto_picks_the_pinned_angles():
-    """The ranking key (lip margin, spring margin, sensitivity) keeps the angles the scored
-    ranking chose: 13 deg for the paper's lip 5 m / 40 m pit."""
-    sol = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62)
-    assert sol.feasible and math.degrees(sol.launch_angle_rad) == pytest.approx(13.0)
-    assert math.degrees(solve_lip_depth(1.3, 40.0, D12, gravity_mps2=1.62).launch_angle_rad) == pytest.approx(24.0)
-    imp = solve_lip_depth(5.0, 40.0, D12, gravity_mps2=1.62, config=SolverConfig(model="impulsive"))
-    assert math.degrees(imp.launch_angle_rad) == pytest.approx(12.0)
+G_MOON = 1.62
+R_BOT = BotParams().radius_m
+
+
+def _arrival_sensitivity(sol):
+    """v0 * d(arrival time)/d(v0) of the flown coast, by central difference of the kinematic
+    arrival time at the bot's centre height on the floor (not the solver's closed form)."""
+    drop, th, v0, e = -(sol.site_z_m + R_BOT), sol.launch_angle_rad, sol.launch_speed_mps, 1e-6
+
+    def arrival(v):
+        vz = v * math.sin(th)
+        return (vz + math.sqrt(vz * vz + 2.0 * G_MOON * drop)) / G_MOON
+
+    return (arrival(v0 * (1 + e)) - arrival(v0 * (1 - e))) / (2 * e)
+
+
+def _grid_plans(site, geo, config):
+    """Fixed-angle plans at every whole degree of the launcher's range (the public API)."""
+    out = []
+    for deg in range(10, 81):
+        sol = solve(site, geo, D12, gravity_mps2=G_MOON, angle_rad=math.radians(deg), config=config)
+        if sol.feasible:
+            out.append(sol)
+    return out
+
+
+def _keeps_margins(sol, cfg):
+    spring_ok = sol.extras["spring_use"] <= 1 - cfg.auto_spring_margin
+    return sol.lip_clearance_m >= cfg.auto_min_lip_clearance_m and spring_ok
+
+
+@pytest.mark.parametrize("x", [17.0, 25.0])
+def test_auto_angle_is_the_least_sensitive_angle_that_keeps_the_margins(x):
+    """test_auto_picks_the_pinned_angles pinned 13/24/12 deg only because the code chose them.
+    Counterfactual instead: fly every whole-degree angle at a fixed angle; in the impulsive model
+    (the plan is the ballistic coast) auto's angle is the one of least arrival-time sensitivity
+    (numerical derivative of the kinematic arrival time) among the feasible plans that keep the lip
+    and spring margins, and every angle it passed over is worse or breaks a margin."""
+    cfg = SolverConfig(model="impulsive")
+    site, geo = LaunchSite(x, -40.0), PitGeometry(5.0, 40.0, 70.0)
+    auto = solve(site, geo, D12, gravity_mps2=G_MOON, config=cfg)
+    assert auto.feasible and _keeps_margins(auto, cfg)
+    keep = [s for s in _grid_plans(site, geo, cfg) if _keeps_margins(s, cfg)]
+    best = min(keep, key=_arrival_sensitivity)
+    assert auto.launch_angle_rad == pytest.approx(best.launch_angle_rad, abs=1e-9)
+    assert all(_arrival_sensitivity(s) > _arrival_sensitivity(auto) for s in keep if s is not best)
+
+
+def test_finite_auto_angle_passes_over_better_angles_only_for_its_stated_reason():
+    """The finite model ranks candidates on the ballistic coast (cheap) and plans in that order.
+    Its plan keeps the margins; every flown angle of lower arrival-time sensitivity that also keeps
+    them is one whose ballistic coast (textbook kinematics here, not the solver's) passes the lip
+    short of the margin, the screen's stated reason to rank it last. (On this site that is 40-48
+    deg against auto's 49: the screen is conservative; see the review notes.)"""
+    cfg = SolverConfig()
+    site, geo = LaunchSite(17.0, -40.0), PitGeometry(5.0, 40.0, 70.0)
+    auto = solve(site, geo, D12, gravity_mps2=G_MOON, config=cfg)
+    assert auto.feasible and _keeps_margins(auto, cfg)
+    better = [
+        s for s in _grid_plans(site, geo, cfg)
+        if _keeps_margins(s, cfg) and _arrival_sensitivity(s) < _arrival_sensitivity(auto)
+    ]
+    for s in better:
+        th, x, z = s.launch_angle_rad, site.x_m, site.z_m + R_BOT
+        v0_sq = G_MOON * x * x / (2 * math.cos(th) ** 2 * (x * math.tan(th) - z))
+        lip = geo.lip_distance_m * math.tan(th) - G_MOON * geo.lip_distance_m**2 / (2 * v0_sq * math.cos(th) ** 2)
+        assert lip - R_BOT < cfg.auto_min_lip_clearance_m, math.degrees(th)
 
 
 def test_auto_refusal_is_the_least_impulse_angle():
@@ -308,16 +367,16 @@ def test_auto_refusal_is_the_least_impulse_angle():
 def test_auto_refusal_falls_back_to_a_computed_plan(monkeypatch):
     """If re-planning the least-impulse angle fails, auto used to raise InputError (exit 2) for a
     site it had already planned and refused (exit 1): it now returns the last plan it computed."""
-    from speer_launcher.flight_dynamics import solver
+    from speer_launcher.flight_dynamics import assembly
 
-    plan = solver._plan_at_angle
+    plan = assembly.plan_at_angle
 
     def flaky(ctx, th, recommend=True):
         if recommend:
             raise InputError("finite-burn solve did not converge for this site (miss 1 m)")
         return plan(ctx, th, recommend)
 
-    monkeypatch.setattr(solver, "_plan_at_angle", flaky)
+    monkeypatch.setattr(assembly, "plan_at_angle", flaky)
     sol = solve_lip_depth(5.0, 80.0, D12, gravity_mps2=1.62)
     assert not sol.feasible and "impulse needed" in sol.reason
 

@@ -149,16 +149,39 @@ def test_fixed_angle_parameter_is_in_radians(ros_context, executor):
     assert not bad[0].successful and "launch_angle_rad" in bad[0].reason
 
 
-def test_params_file_declares_exactly_the_node_parameters():
-    import yaml
+def test_params_file_names_node_parameters_and_leaves_solver_defaults_to_the_dataclass(ros_context):
+    """config/solver.yaml and the node's parameter defaults each carried the solver's tuning
+    numbers next to SolverConfig's own; now SolverConfig is the one place: the file names only
+    node parameters that are not SolverConfig fields, and a node started from the file plans
+    with exactly SolverConfig(), as `speer solve` does with no flags."""
+    import argparse
+    import dataclasses
 
-    from speer_launcher.nodes.trajectory_solver_node import SPECS
+    import yaml
+    from rclpy.parameter import Parameter
+
+    from speer_launcher.cli.solve import add_solver_options, solver_config_from_args
+    from speer_launcher.flight_dynamics.solver import SolverConfig
+    from speer_launcher.nodes.trajectory_solver_node import SOLVER_PARAMS, SPECS, TrajectorySolverNode
 
     data = yaml.safe_load((REPO / "config" / "solver.yaml").read_text(encoding="utf-8"))
     params = data["trajectory_solver"]["ros__parameters"]
-    assert set(params) == {s.name for s in SPECS}
-    for spec in SPECS:
-        assert type(params[spec.name]) is type(spec.default), spec.name
+    specs = {s.name: s for s in SPECS}
+    assert set(params) <= set(specs)
+    for name, value in params.items():
+        assert type(value) is type(specs[name].default), name
+    fields = {f.name for f in dataclasses.fields(SolverConfig)}
+    assert set(SOLVER_PARAMS) <= fields and not set(params) & fields
+    node = TrajectorySolverNode(
+        context=ros_context, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]
+    )
+    try:
+        assert node.solver_config() == SolverConfig()
+    finally:
+        node.destroy_node()
+    parser = argparse.ArgumentParser()
+    add_solver_options(parser)
+    assert solver_config_from_args(parser.parse_args([])) == SolverConfig()
 
 
 def test_parameter_set_is_validated(ros_context, executor):

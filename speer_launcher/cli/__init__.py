@@ -1,6 +1,9 @@
 """`speer` command line: one entry point, subcommands registered by the package that owns them.
 
-Subcommands are imported lazily so `speer solve` does not pay for OpenCV or rclpy.
+Subcommands are imported lazily so `speer solve` does not pay for OpenCV or rclpy. A subcommand
+whose own module is absent is "not built yet" (exit 3); a module it imports that is missing is
+named as what it is (exit 4): a third-party package is a missing dependency (`make setup`
+installs requirements/python.txt), a project module a broken install.
 """
 
 from __future__ import annotations
@@ -17,6 +20,21 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "montecarlo": ("speer_sim.campaign.cli_montecarlo", "plan-and-fly Monte Carlo on a scenario"),
     "sim": ("speer_sim.campaign.cli_mission", "run a whole simulated mission and print its report"),
 }
+
+
+PROJECT_PACKAGES = ("speer_common", "speer_launcher", "speer_bot", "speer_sim", "speer_msgs")
+
+
+def missing_module_message(own: str, missing: str) -> tuple[int, str]:
+    """(exit status, message) for a subcommand module `own` that could not load because module
+    `missing` is absent: 3 "not built yet" only when `missing` is `own` itself or one of its
+    packages; 4 otherwise, a missing dependency or a missing module of this project."""
+    if own == missing or own.startswith(f"{missing}."):
+        return 3, f"not built yet ({own} is missing)"
+    top = missing.split(".")[0]
+    if top in PROJECT_PACKAGES:
+        return 4, f"project module {missing!r} is missing (imported by {own}; rebuild: make setup)"
+    return 4, f"missing dependency {top!r} (install requirements/python.txt / run make setup)"
 
 
 def _load(name: str):  # type: ignore[no-untyped-def]
@@ -40,8 +58,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         module = _load(name)
     except ModuleNotFoundError as exc:
-        print(f"speer {name}: not built yet ({exc.name} is missing)", file=sys.stderr)
-        return 3
+        code, text = missing_module_message(SUBCOMMANDS[name][0], exc.name or "")
+        print(f"speer {name}: {text}", file=sys.stderr)
+        return code
     sub_parser = argparse.ArgumentParser(prog=f"speer {name}", description=SUBCOMMANDS[name][1])
     module.add_arguments(sub_parser)
     args = sub_parser.parse_args(argv[1:])

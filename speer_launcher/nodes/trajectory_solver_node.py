@@ -124,13 +124,25 @@ def load_all(values: Mapping[str, Any], current: Loaded | None = None, changed: 
     return Loaded(motor, launcher, bot, geometry)
 
 
+SOLVER_DEFAULTS = SolverConfig()  # the one place the solver's tuning defaults live (config.py)
+# node parameters that are SolverConfig fields, passed through as they are
+SOLVER_PARAMS = (
+    "model",
+    "min_lip_clearance_m",
+    "lip_crossing_margin_m",
+    "auto_min_lip_clearance_m",
+    "auto_spring_margin",
+    "min_turns_per_burn",
+    "spin_direction",
+    "max_touchdown_speed_mps",
+    "stop_height_m",
+)
+
 SPECS = (
-    ParamSpec("model", "finite", "solver model", choices=MODELS),
+    ParamSpec("model", SOLVER_DEFAULTS.model, "solver model", choices=MODELS),
     ParamSpec("motor", "D12", "motor name in config/motors or a .eng path"),
     ParamSpec("gravity_mps2", 1.62, "gravity magnitude, m/s^2", min_value=0.01, max_value=30.0),
-    ParamSpec(
-        "auto_angle", True, "landing_site previews: true: the solver picks the angle; false: launch_angle_rad"
-    ),
+    ParamSpec("auto_angle", True, "landing_site previews: true: the solver picks the angle; false: launch_angle_rad"),
     ParamSpec(
         "launch_angle_rad",
         math.radians(45.0),
@@ -152,33 +164,59 @@ SPECS = (
     ParamSpec("lip_distance_m", 5.0, "near lip distance, m (no scenario)", min_value=0.1, max_value=500.0),
     ParamSpec("floor_depth_m", 40.0, "floor depth, m (no scenario)", min_value=0.1, max_value=2000.0),
     ParamSpec("far_wall_distance_m", 70.0, "far wall distance, m (no scenario)", min_value=0.2, max_value=2000.0),
-    ParamSpec("min_lip_clearance_m", 0.0, "required gap over the lip, m", min_value=-1.0, max_value=10.0),
     ParamSpec(
-        "lip_crossing_margin_m", 0.25, "gap over the lip for (lip, depth) targets, m", min_value=0.0, max_value=10.0
+        "min_lip_clearance_m",
+        SOLVER_DEFAULTS.min_lip_clearance_m,
+        "required gap over the lip, m",
+        min_value=-1.0,
+        max_value=10.0,
     ),
-    ParamSpec("auto_min_lip_clearance_m", 0.5, "auto angle keeps this gap, m", min_value=0.0, max_value=10.0),
+    ParamSpec(
+        "lip_crossing_margin_m",
+        SOLVER_DEFAULTS.lip_crossing_margin_m,
+        "gap over the lip for (lip, depth) targets, m",
+        min_value=0.0,
+        max_value=10.0,
+    ),
+    ParamSpec(
+        "auto_min_lip_clearance_m",
+        SOLVER_DEFAULTS.auto_min_lip_clearance_m,
+        "auto angle keeps this gap, m",
+        min_value=0.0,
+        max_value=10.0,
+    ),
     ParamSpec(
         "auto_spring_margin",
-        0.10,
+        SOLVER_DEFAULTS.auto_spring_margin,
         "auto angle leaves this share of spring travel and force unused",
         min_value=0.0,
         max_value=0.9,
     ),
-    ParamSpec("min_turns_per_burn", 1.0, "spin floor, turns per burn", min_value=0.0, max_value=20.0),
+    ParamSpec(
+        "min_turns_per_burn",
+        SOLVER_DEFAULTS.min_turns_per_burn,
+        "spin floor, turns per burn",
+        min_value=0.0,
+        max_value=20.0,
+    ),
     ParamSpec(
         "spin_direction",
-        1,
+        SOLVER_DEFAULTS.spin_direction,
         "+1 or -1 about the mean-thrust axis",
         min_value=-1,
         max_value=1,
         check=lambda v: None if v in (1, -1) else f"spin_direction must be +1 or -1, got {v}",
     ),
     ParamSpec(
-        "max_touchdown_speed_mps", 0.5, "refuse plans predicted to land faster, m/s", min_value=0.01, max_value=10.0
+        "max_touchdown_speed_mps",
+        SOLVER_DEFAULTS.max_touchdown_speed_mps,
+        "refuse plans predicted to land faster, m/s",
+        min_value=0.01,
+        max_value=10.0,
     ),
     ParamSpec(
         "stop_height_m",
-        0.0,
+        SOLVER_DEFAULTS.stop_height_m,
         "finite model: rest this high above floor contact at burn end, then free fall, m",
         min_value=0.0,
         max_value=5.0,
@@ -306,6 +344,11 @@ class TrajectorySolverNode(Node):
         if staged is not None and all(self.params[k] == v for k, v in staged[0].items()):
             self.loaded = staged[1]
 
+    def solver_config(self, model: str = "") -> SolverConfig:
+        """SolverConfig of the current parameters (model "" = the `model` parameter)."""
+        values = {name: self.params[name] for name in SOLVER_PARAMS}
+        return SolverConfig(**{**values, "model": model or str(values["model"])})
+
     def plan(
         self, site: LandingSite, angle_rad: float | None = None, model: str = "", *, auto_angle: bool | None = None
     ) -> LaunchSolution:
@@ -313,17 +356,7 @@ class TrajectorySolverNode(Node):
         if auto_angle is true, angle_rad if given, else the `auto_angle`/`launch_angle_rad`
         parameters (the landing_site topic's what-ifs)."""
         p = self.params
-        config = SolverConfig(
-            model=model or str(p["model"]),
-            min_lip_clearance_m=float(p["min_lip_clearance_m"]),
-            lip_crossing_margin_m=float(p["lip_crossing_margin_m"]),
-            auto_min_lip_clearance_m=float(p["auto_min_lip_clearance_m"]),
-            auto_spring_margin=float(p["auto_spring_margin"]),
-            min_turns_per_burn=float(p["min_turns_per_burn"]),
-            spin_direction=int(p["spin_direction"]),
-            max_touchdown_speed_mps=float(p["max_touchdown_speed_mps"]),
-            stop_height_m=float(p["stop_height_m"]),
-        )
+        config = self.solver_config(model)
         if auto_angle is None and angle_rad is None:  # no request: the parameters choose
             auto_angle = bool(p["auto_angle"])
             angle_rad = float(p["launch_angle_rad"])

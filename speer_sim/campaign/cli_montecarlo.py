@@ -14,7 +14,8 @@ import sys
 from dataclasses import fields
 from typing import Any
 
-from speer_common.plan import InputError, LauncherParams, require_finite
+from speer_common.plan import InputError, LauncherParams
+from speer_common.validation import number
 from speer_launcher.cli.solve import add_solver_options, solver_config_from_args
 from speer_sim.campaign import montecarlo
 from speer_sim.world import scenario
@@ -61,11 +62,7 @@ def launcher_overrides(items: list[str]) -> dict[str, float]:
         key = key.strip()
         if not sep or key not in LAUNCHER_KEYS:
             raise InputError(f"--set {item!r}: expected KEY=VALUE with KEY one of {', '.join(LAUNCHER_KEYS)}")
-        try:
-            value = float(text)
-        except ValueError:
-            raise InputError(f"--set {key}: value must be a number, got {text.strip()!r}") from None
-        out[key] = require_finite(f"--set {key}", value)
+        out[key] = number(f"--set {key}", text.strip(), strings=True)
     return out
 
 
@@ -119,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
             require_line_of_sight=args.require_line_of_sight,
             solver=solver,
         )
-    except (scenario.ScenarioError, InputError) as exc:
+    except InputError as exc:  # a scenario FieldError is one
         print(f"speer montecarlo: {exc}", file=sys.stderr)
         return 2
     summ = montecarlo.summary(res)

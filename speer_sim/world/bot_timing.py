@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from speer_common.validation import FieldError
 from speer_sim.dynamics.rigid_body import quat_conj, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spring_launch import LaunchResult
 from speer_sim.sensors.imu_model import G0, ImuModel, ImuSpec, in_tube_specific_force
@@ -39,13 +40,6 @@ from speer_sim.world.noise import NoiseModel
 
 FloatArray = NDArray[np.float64]
 ODR_CODES_HZ = (12.5, 26.0, 52.0, 104.0, 208.0, 416.0, 833.0, 1660.0, 3330.0, 6660.0)  # CTRL1_XL
-
-
-class BotTimingError(ValueError):
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"bot_timing.{field}: {reason}")
-        self.field = field
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -58,16 +52,18 @@ class BotTimingParams:
 
     def __post_init__(self) -> None:
         if self.odr_hz not in ODR_CODES_HZ:
-            raise BotTimingError(
-                "odr_hz", f"{self.odr_hz} is not an LSM6DSOX ODR ({', '.join(map(str, ODR_CODES_HZ))})"
+            raise FieldError(
+                "bot_timing.odr_hz", f"{self.odr_hz} is not an LSM6DSOX ODR ({', '.join(map(str, ODR_CODES_HZ))})"
             )
         fs = ImuSpec().accel_full_scale_g * G0
         if not 5.0 <= self.launch_threshold_mps2 < fs:
-            raise BotTimingError(
-                "launch_threshold_mps2", f"must be in [5, {fs:.0f}) m/s^2 (above rest, below full scale)"
+            raise FieldError(
+                "bot_timing.launch_threshold_mps2", f"must be in [5, {fs:.0f}) m/s^2 (above rest, below full scale)"
             )
         if not 3.0 <= self.exit_threshold_mps2 <= self.launch_threshold_mps2:
-            raise BotTimingError("exit_threshold_mps2", "must be in [3 m/s^2, launch_threshold_mps2] (above rest)")
+            raise FieldError(
+                "bot_timing.exit_threshold_mps2", "must be in [3 m/s^2, launch_threshold_mps2] (above rest)"
+            )
 
 
 @dataclass

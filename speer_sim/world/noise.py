@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
-from speer_sim.world.truth import finite_float, short_repr
+from speer_common.validation import FieldError, number
 
 FLOORS: dict[str, float] = {
     "spring_efficiency_rel": 0.03,
@@ -27,15 +27,6 @@ FLOORS: dict[str, float] = {
     "launch_angle_deg": 0.0,
     "cone_phase_deg": 0.0,
 }
-
-
-class NoiseError(ValueError):
-    """A noise value is missing its meaning, not a number, or below the hardware floor."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"noise.{field}: {reason}")
-        self.field = field
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -55,13 +46,12 @@ class NoiseModel:
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            fv = finite_float(v)
-            if fv is None:
-                raise NoiseError(f.name, f"must be a finite number, got {short_repr(v)}")
+            fv = number(f"noise.{f.name}", v)
             floor = FLOORS[f.name]
             if fv < floor:
-                raise NoiseError(
-                    f.name, f"{v} is below the hardware floor {floor} (a scenario may raise noise, never lower it)"
+                raise FieldError(
+                    f"noise.{f.name}",
+                    f"{v} is below the hardware floor {floor} (a scenario may raise noise, never lower it)"
                 )
 
     @classmethod
@@ -70,11 +60,5 @@ class NoiseModel:
         known = {f.name for f in fields(cls)}
         for k in data:
             if k not in known:
-                raise NoiseError(str(k), f"unknown noise field (known: {', '.join(sorted(known))})")
-        vals: dict[str, float] = {}
-        for k, v in data.items():
-            fv = finite_float(v)
-            if fv is None:
-                raise NoiseError(k, f"must be a finite number, got {short_repr(v)}")
-            vals[k] = fv
-        return cls(**vals)
+                raise FieldError(f"noise.{k}", f"unknown noise field (known: {', '.join(sorted(known))})")
+        return cls(**{k: number(f"noise.{k}", v) for k, v in data.items()})

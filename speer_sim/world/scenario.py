@@ -21,22 +21,24 @@ from speer_common.config_files import scenario_path
 from speer_common.motor import Motor
 from speer_common.paths import config_dir
 from speer_common.plan import InputError, PitGeometry
+from speer_common.validation import FieldError, at_source, number
 from speer_sim.dynamics.thrust import ThrustCurve, from_motor
-from speer_sim.world.bot_timing import BotTimingError, BotTimingParams
-from speer_sim.world.noise import NoiseError, NoiseModel
+from speer_sim.world.bot_timing import BotTimingParams
+from speer_sim.world.noise import NoiseModel
 from speer_sim.world.terrain import Terrain, TerrainSpec
-from speer_sim.world.truth import Truth, TruthError, finite_float, short_repr
+from speer_sim.world.truth import Truth
 from speer_sim.world.truth import from_mapping as truth_from_mapping
 
 GEOMETRY_FIELDS = ("lip_distance_m", "floor_depth_m", "far_wall_distance_m", "lip_height_m", "overhang_m")
 
 
-class ScenarioError(ValueError):
-    def __init__(self, source: str, field: str, reason: str) -> None:
-        super().__init__(f"{source}: {field}: {reason}")
-        self.source = source
-        self.field = field
-        self.reason = reason
+# What loading a scenario raises: speer_common.validation.FieldError (source = the file, field =
+# the dotted key). The name is kept for the callers that catch it.
+ScenarioError = FieldError
+
+
+def _error(src: str, field: str, reason: str) -> FieldError:
+    return FieldError(field, reason, source=src)
 
 
 @dataclass(frozen=True)
@@ -94,39 +96,31 @@ def _terrain_cache(spec: TerrainSpec) -> Terrain:
 
 
 def _num(src: str, field: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ScenarioError(src, field, f"must be a number, got {value!r}")
-    v = finite_float(value)
-    if v is None:
-        raise ScenarioError(src, field, f"must be finite, got {short_repr(value)}")
-    if positive and v <= 0:
-        raise ScenarioError(src, field, f"must be > 0, got {v}")
-    if non_negative and v < 0:
-        raise ScenarioError(src, field, f"must be >= 0, got {v}")
-    return v
+    """validation.number for a field of this scenario file."""
+    return number(field, value, positive=positive, non_negative=non_negative, source=src)
 
 
 def _section(src: str, data: dict[str, Any], key: str, required: bool = True) -> dict[str, Any]:
     if key not in data:
         if required:
-            raise ScenarioError(src, key, "missing required section")
+            raise _error(src, key, "missing required section")
         return {}
     sec = data[key]
     if not isinstance(sec, dict):
-        raise ScenarioError(src, key, f"must be a mapping, got {type(sec).__name__}")
+        raise _error(src, key, f"must be a mapping, got {type(sec).__name__}")
     return sec
 
 
 def _req(src: str, sec: dict[str, Any], prefix: str, key: str) -> Any:
     if key not in sec:
-        raise ScenarioError(src, f"{prefix}.{key}", "missing required field")
+        raise _error(src, f"{prefix}.{key}", "missing required field")
     return sec[key]
 
 
 def _check_keys(src: str, sec: dict[str, Any], prefix: str, allowed: set[str]) -> None:
     for k in sec:
         if k not in allowed:
-            raise ScenarioError(
+            raise _error(
                 src, f"{prefix}.{k}" if prefix else str(k), f"unknown field (allowed: {', '.join(sorted(allowed))})"
             )
 
@@ -142,23 +136,23 @@ def load(name_or_path: str, motors: Path | None = None) -> Scenario:
     try:
         path = scenario_path(name_or_path, config_dir())
     except InputError as exc:
-        raise ScenarioError(str(name_or_path), "(file)", str(exc)) from exc
+        raise _error(str(name_or_path), "(file)", str(exc)) from exc
     src = str(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ScenarioError(src, "(file)", f"cannot read scenario: {exc.strerror}") from exc
+        raise _error(src, "(file)", f"cannot read scenario: {exc.strerror}") from exc
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ScenarioError(src, "(file)", f"not valid YAML: {exc}") from exc
+        raise _error(src, "(file)", f"not valid YAML: {exc}") from exc
     return from_mapping(data, src, motors)
 
 
 def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None) -> Scenario:
     """motors: where motor names are looked up (default: motor_dir() at this call)."""
     if not isinstance(data, dict):
-        raise ScenarioError(src, "(file)", "top level must be a mapping")
+        raise _error(src, "(file)", "top level must be a mapping")
     _check_keys(
         src,
         data,
@@ -180,14 +174,14 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
     )
     for key in ("name", "gravity_mps2", "motor", "geometry", "target", "terrain", "sun"):
         if key not in data:
-            raise ScenarioError(src, key, "missing required field")
+            raise _error(src, key, "missing required field")
     name = data["name"]
     if not isinstance(name, str) or not name:
-        raise ScenarioError(src, "name", "must be a non-empty string")
+        raise _error(src, "name", "must be a non-empty string")
     g = _num(src, "gravity_mps2", data["gravity_mps2"], positive=True)
     motor_name = data["motor"]
     if not isinstance(motor_name, str):
-        raise ScenarioError(src, "motor", f"must be a motor name or .eng path, got {motor_name!r}")
+        raise _error(src, "motor", f"must be a motor name or .eng path, got {motor_name!r}")
     try:
         p = Path(motor_name)
         if p.suffix == ".eng" and not p.is_absolute():  # relative to the scenario's folder
@@ -195,7 +189,7 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
         motor_file = _motor.load_motor(motor_name, motors if motors is not None else motor_dir())
         curve = from_motor(motor_file)
     except InputError as exc:  # a malformed or missing motor file (MotorFileError is one)
-        raise ScenarioError(src, "motor", str(exc)) from exc
+        raise _error(src, "motor", str(exc)) from exc
     geo = _section(src, data, "geometry")
     _check_keys(src, geo, "geometry", set(GEOMETRY_FIELDS))
     gv: dict[str, float] = {}
@@ -204,17 +198,17 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
             if k in ("lip_height_m", "overhang_m"):
                 gv[k] = 0.0
                 continue
-            raise ScenarioError(src, f"geometry.{k}", "missing required field")
+            raise _error(src, f"geometry.{k}", "missing required field")
         gv[k] = _num(src, f"geometry.{k}", geo[k])
     for k in ("lip_distance_m", "floor_depth_m", "far_wall_distance_m"):
         if gv[k] <= 0:
-            raise ScenarioError(src, f"geometry.{k}", f"must be > 0, got {gv[k]}")
+            raise _error(src, f"geometry.{k}", f"must be > 0, got {gv[k]}")
     if gv["overhang_m"] < 0:
-        raise ScenarioError(src, "geometry.overhang_m", f"must be >= 0, got {gv['overhang_m']}")
+        raise _error(src, "geometry.overhang_m", f"must be >= 0, got {gv['overhang_m']}")
     try:
         geometry = PitGeometry(**gv)
     except InputError as exc:
-        raise ScenarioError(src, "geometry", str(exc)) from exc
+        raise _error(src, "geometry", str(exc)) from exc
     tgt = _section(src, data, "target")
     _check_keys(src, tgt, "target", {"x_m", "y_m"})
     tx = _num(src, "target.x_m", _req(src, tgt, "target", "x_m"), positive=True)
@@ -250,7 +244,7 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
     def vec3(key: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
         v = pose_d.get(key, list(default))
         if not isinstance(v, list) or len(v) != 3:
-            raise ScenarioError(src, f"launcher_pose.{key}", f"must be a list of 3 numbers, got {v!r}")
+            raise _error(src, f"launcher_pose.{key}", f"must be a list of 3 numbers, got {v!r}")
         a, b, c = (_num(src, f"launcher_pose.{key}", x) for x in v)
         return (a, b, c)
 
@@ -265,17 +259,17 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
     )
     count = bould.get("count", 0)
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
-        raise ScenarioError(src, "terrain.boulders.count", f"must be an integer >= 0, got {count!r}")
+        raise _error(src, "terrain.boulders.count", f"must be an integer >= 0, got {count!r}")
     seed = ter.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int):
-        raise ScenarioError(src, "terrain.seed", f"must be an integer, got {seed!r}")
+        raise _error(src, "terrain.seed", f"must be an integer, got {seed!r}")
     rmin = _num(src, "terrain.boulders.radius_min_m", bould.get("radius_min_m", 0.2), positive=True)
     rmax = _num(src, "terrain.boulders.radius_max_m", bould.get("radius_max_m", 1.0), positive=True)
     if rmax < rmin:
-        raise ScenarioError(src, "terrain.boulders.radius_max_m", f"{rmax} < radius_min_m {rmin}")
+        raise _error(src, "terrain.boulders.radius_max_m", f"{rmax} < radius_min_m {rmin}")
     res = _num(src, "terrain.resolution_m", ter.get("resolution_m", 0.1), positive=True)
     if res > 1.0:
-        raise ScenarioError(src, "terrain.resolution_m", f"{res} m is too coarse (max 1.0)")
+        raise _error(src, "terrain.resolution_m", f"{res} m is too coarse (max 1.0)")
     spec = TerrainSpec(
         lip_distance_m=geometry.lip_distance_m,
         floor_depth_m=geometry.floor_depth_m,
@@ -303,13 +297,13 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
         seed=seed,
     )
     if spec.roof_thickness_m >= geometry.floor_depth_m + geometry.lip_height_m:
-        raise ScenarioError(src, "terrain.roof_thickness_m", "roof reaches the floor")
+        raise _error(src, "terrain.roof_thickness_m", "roof reaches the floor")
     # the terrain must cover the site: inside the pit opening, clear of the walls
     cx = 0.5 * (geometry.lip_distance_m + geometry.far_wall_distance_m)
     ax = 0.5 * (geometry.far_wall_distance_m - geometry.lip_distance_m)
     ay = 0.5 * spec.width_m
     if ((tx - cx) / ax) ** 2 + (ty / ay) ** 2 >= 1.0:
-        raise ScenarioError(
+        raise _error(
             src,
             "target",
             f"site ({tx}, {ty}) m is not on the pit floor the terrain covers (opening x "
@@ -320,26 +314,24 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
     az = _num(src, "sun.azimuth_deg", _req(src, sun, "sun", "azimuth_deg"))
     el = _num(src, "sun.elevation_deg", _req(src, sun, "sun", "elevation_deg"))
     if not 0.0 < el <= 90.0:
-        raise ScenarioError(src, "sun.elevation_deg", f"must be in (0, 90], got {el}")
+        raise _error(src, "sun.elevation_deg", f"must be in (0, 90], got {el}")
     try:
         noise = NoiseModel.from_mapping(_section(src, data, "noise", required=False))
-    except NoiseError as exc:
-        raise ScenarioError(src, f"noise.{exc.field}", exc.reason) from exc
+    except InputError as exc:
+        raise at_source(exc, src, "noise") from exc
     try:
         truth = truth_from_mapping(_section(src, data, "truth", required=False))
-    except TruthError as exc:
-        raise ScenarioError(src, f"truth.{exc.field}", exc.reason) from exc
-    except InputError as exc:  # config/bot.yaml or config/launcher.yaml itself is bad
-        raise ScenarioError(src, "truth", str(exc)) from exc
+    except InputError as exc:  # a truth.* field, or config/bot.yaml or config/launcher.yaml itself
+        raise at_source(exc, src, "truth") from exc
     bt = _section(src, data, "bot_timing", required=False)
     _check_keys(src, bt, "bot_timing", {"odr_hz", "launch_threshold_mps2", "exit_threshold_mps2"})
     try:
         bot_timing = BotTimingParams(**{k: _num(src, f"bot_timing.{k}", v) for k, v in bt.items()})
-    except BotTimingError as exc:
-        raise ScenarioError(src, f"bot_timing.{exc.field}", exc.reason) from exc
+    except InputError as exc:
+        raise at_source(exc, src, "bot_timing") from exc
     desc = data.get("description", "")
     if not isinstance(desc, str):
-        raise ScenarioError(src, "description", "must be a string")
+        raise _error(src, "description", "must be a string")
     return Scenario(
         name=name,
         description=desc,

@@ -17,7 +17,6 @@ and apply to the planner and to this truth alike (`with_launcher`).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -28,18 +27,10 @@ from numpy.typing import NDArray
 from speer_common.config_files import load_bot, load_launcher
 from speer_common.paths import config_dir
 from speer_common.plan import BotParams, InputError, LauncherParams
+from speer_common.validation import FieldError, number
 from speer_sim.dynamics.spring_launch import SpringParams
 
 FloatArray = NDArray[np.float64]
-
-
-class TruthError(ValueError):
-    """A `truth:` field is unknown, not a number, or impossible (field names the key)."""
-
-    def __init__(self, field: str, reason: str) -> None:
-        super().__init__(f"truth.{field}: {reason}")
-        self.field = field
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -64,24 +55,6 @@ class Truth:
         return replace(self, launcher=replace(self.launcher, **dict(overrides))) if overrides else self
 
 
-def short_repr(v: Any, limit: int = 40) -> str:
-    """repr for an error message, cut short (a 400-digit YAML integer is one value, not a page)."""
-    r = repr(v)
-    return r if len(r) <= limit else f"{r[:limit]}... ({len(r)} characters)"
-
-
-def finite_float(v: Any) -> float | None:
-    """v as a finite float, or None if v is not a number (bool is not), overflows a float (a huge
-    YAML integer) or is inf/nan."""
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        return None
-    try:
-        f = float(v)
-    except OverflowError:
-        return None
-    return f if math.isfinite(f) else None
-
-
 def nominal() -> Truth:
     """The hardware as config/bot.yaml and config/launcher.yaml describe it."""
     cfg = config_dir()  # at this call, so SPEER_CONFIG_DIR set after import still counts
@@ -89,29 +62,26 @@ def nominal() -> Truth:
 
 
 def from_mapping(data: Mapping[str, Any] | None, base: Truth | None = None) -> Truth:
-    """`base` (default: nominal) with a scenario's `truth:` overrides; TruthError names the field."""
+    """`base` (default: nominal) with a scenario's `truth:` overrides; FieldError names the field (truth.*)."""
     t = base or nominal()
     data = dict(data or {})
     groups: dict[str, Any] = {"bot": t.bot, "launcher": t.launcher}
     for key in data:
         if key not in groups:
-            raise TruthError(str(key), "unknown section (allowed: bot, launcher)")
+            raise FieldError(f"truth.{key}", "unknown section (allowed: bot, launcher)")
     out: dict[str, Any] = {}
     for key, current in groups.items():
         sec = data.get(key, {}) or {}
         if not isinstance(sec, Mapping):
-            raise TruthError(key, f"must be a mapping, got {type(sec).__name__}")
+            raise FieldError(f"truth.{key}", f"must be a mapping, got {type(sec).__name__}")
         known = {f.name for f in fields(current)}
         vals: dict[str, float] = {}
         for k, v in sec.items():
             if k not in known:
-                raise TruthError(f"{key}.{k}", f"unknown field (allowed: {', '.join(sorted(known))})")
-            fv = finite_float(v)
-            if fv is None:
-                raise TruthError(f"{key}.{k}", f"must be a finite number, got {short_repr(v)}")
-            vals[k] = fv
+                raise FieldError(f"truth.{key}.{k}", f"unknown field (allowed: {', '.join(sorted(known))})")
+            vals[k] = number(f"truth.{key}.{k}", v)
         try:
             out[key] = replace(current, **vals)
         except InputError as exc:
-            raise TruthError(key, str(exc)) from exc
+            raise FieldError(f"truth.{key}", str(exc)) from exc
     return Truth(out["bot"], out["launcher"])

@@ -1,0 +1,12 @@
+# rosdep rules for the pip-only packages package.xml names (no key in the public rosdep database).
+# Use: echo "yaml file://$PWD/rosdep/speer.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-speer.list
+#      rosdep update && rosdep install --from-paths . msg_defs --ignore-src
+# Versions are pinned in requirements/python.txt (make setup installs them there).
+python3-mcap-pip:
+  ubuntu:
+    pip:
+      packages: [mcap]
+python3-mcap-ros2-support-pip:
+  ubuntu:
+    pip:
+      packages: [mcap-ros2-support]

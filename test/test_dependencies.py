@@ -1,0 +1,125 @@
+"""package.xml says what the code imports: every runtime import of a package outside the standard
+library and this repo has its rosdep key in package.xml (exec_depend or depend), every key there is
+imported by some module, and test-only imports are test_depend. A pip-only key is defined in
+rosdep/speer.yaml and pinned in requirements/. matplotlib was imported (Monte Carlo plots) and not
+listed; std_srvs was listed before anything imported it."""
+
+from __future__ import annotations
+
+import ast
+import re
+import sys
+from pathlib import Path
+
+import yaml
+from catkin_pkg.package import parse_package
+
+REPO = Path(__file__).resolve().parent.parent
+RUNTIME_ROOTS = ("speer_common", "speer_launcher", "speer_bot", "speer_sim")
+TEST_ROOTS = ("test", "bench")
+PROJECT = {*RUNTIME_ROOTS, "speer_msgs"}  # speer_msgs: msg_defs/, a <depend> of its own
+
+# import name -> (rosdep key, pip distribution pinned in requirements/, or None for a ROS package)
+KNOWN: dict[str, tuple[str, str | None]] = {
+    **{name: (name, None) for name in (
+        "rclpy", "rcl_interfaces", "std_msgs", "std_srvs", "sensor_msgs", "geometry_msgs", "diagnostic_msgs",
+        "rosgraph_msgs", "builtin_interfaces", "action_msgs", "ament_index_python", "speer_msgs",
+    )},
+    "numpy": ("python3-numpy", "numpy"),
+    "scipy": ("python3-scipy", "scipy"),
+    "yaml": ("python3-yaml", "PyYAML"),
+    "serial": ("python3-serial", "pyserial"),
+    "matplotlib": ("python3-matplotlib", "matplotlib"),
+    "cv2": ("python3-opencv", "opencv-python-headless"),
+    "smbus2": ("python3-smbus2", "smbus2"),
+    "gpiod": ("python3-libgpiod", "gpiod"),
+    "tqdm": ("python3-tqdm", "tqdm"),
+    "mcap": ("python3-mcap-pip", "mcap"),
+    "mcap_ros2": ("python3-mcap-ros2-support-pip", "mcap-ros2-support"),
+    "spacepackets": ("python3-spacepackets-pip", "spacepackets"),
+    "cfdppy": ("python3-cfdp-py-pip", "cfdp-py"),
+    "foxglove": ("python3-foxglove-sdk-pip", "foxglove-sdk"),
+    "dask": ("python3-dask-pip", "dask"),
+    "distributed": ("python3-distributed-pip", "distributed"),
+    "pytest": ("python3-pytest", "pytest"),
+    "hypothesis": ("python3-hypothesis", "hypothesis"),
+    "catkin_pkg": ("python3-catkin-pkg", "catkin_pkg"),
+}
+# keys the public rosdep database defines (ros/rosdistro rosdep/python.yaml, checked Dec 2026);
+# every other pip key must be defined in rosdep/speer.yaml
+PUBLIC_PIP_KEYS = {
+    "python3-numpy", "python3-scipy", "python3-yaml", "python3-serial", "python3-matplotlib", "python3-opencv",
+    "python3-smbus2", "python3-libgpiod", "python3-tqdm", "python3-pytest", "python3-hypothesis",
+    "python3-catkin-pkg",
+}
+
+
+def imports(roots: tuple[str, ...]) -> dict[str, set[str]]:
+    """Top-level modules imported anywhere under roots (function-level imports too: lazy imports
+    run at run time), outside the standard library, this repo and files beside the importer."""
+    found: dict[str, set[str]] = {}
+    for root in roots:
+        for path in sorted((REPO / root).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    names = [node.module]
+                else:
+                    continue
+                for name in names:
+                    top = name.split(".")[0]
+                    local = (path.parent / f"{top}.py").exists() or (REPO / "tools" / f"{top}.py").exists()
+                    ours = top in PROJECT - {"speer_msgs"} or top == "__future__" or local
+                    if top in sys.stdlib_module_names or ours:
+                        continue
+                    found.setdefault(top, set()).add(str(path.relative_to(REPO)))
+    return found
+
+
+def pinned() -> set[str]:
+    names = set()
+    for f in ("python.txt", "dev.txt"):
+        for line in (REPO / "requirements" / f).read_text(encoding="utf-8").splitlines():
+            m = re.match(r"^([A-Za-z0-9_.\-]+)==", line.strip())
+            if m:
+                names.add(m.group(1).lower().replace("_", "-"))
+    return names
+
+
+def test_package_xml_lists_exactly_the_runtime_imports() -> None:
+    pkg = parse_package(str(REPO / "package.xml"))
+    runtime = imports(RUNTIME_ROOTS)
+    unknown = sorted(set(runtime) - set(KNOWN))
+    assert not unknown, f"imports with no rosdep key in this test's table (add it and to package.xml): {unknown}"
+    needed = {KNOWN[name][0] for name in runtime}
+    listed = {d.name for d in pkg.exec_depends}
+    missing = {k: sorted(runtime[n])[0] for n in runtime if (k := KNOWN[n][0]) not in listed}
+    assert not missing, f"imported but not in package.xml exec_depend/depend: {missing}"
+    assert not listed - needed, f"in package.xml but imported nowhere: {sorted(listed - needed)}"
+    assert {"matplotlib", "rcl_interfaces"} <= set(runtime)  # the two the review found missing
+
+
+def test_test_only_imports_are_test_depends() -> None:
+    pkg = parse_package(str(REPO / "package.xml"))
+    tests = imports(TEST_ROOTS)
+    unknown = sorted(set(tests) - set(KNOWN))
+    assert not unknown, f"test imports with no rosdep key in this test's table: {unknown}"
+    available = {d.name for d in pkg.exec_depends} | {d.name for d in pkg.test_depends}
+    missing = sorted({KNOWN[n][0] for n in tests} - available)
+    assert not missing, f"imported by tests, not in package.xml: {missing}"
+
+
+def test_pip_keys_are_resolvable_and_pinned() -> None:
+    pkg = parse_package(str(REPO / "package.xml"))
+    rules = yaml.safe_load((REPO / "rosdep" / "speer.yaml").read_text(encoding="utf-8"))
+    by_key = {key: dist for key, dist in KNOWN.values() if dist is not None}
+    pins = pinned()
+    for dep in [*pkg.exec_depends, *pkg.test_depends]:
+        if dep.name not in by_key:
+            continue  # a ROS package
+        dist = by_key[dep.name]
+        assert dist.lower().replace("_", "-") in pins, f"{dep.name}: {dist} is not pinned in requirements/"
+        if dep.name not in PUBLIC_PIP_KEYS:
+            assert rules.get(dep.name, {}).get("ubuntu", {}).get("pip", {}).get("packages") == [dist], dep.name
+    assert set(rules) <= {d.name for d in [*pkg.exec_depends, *pkg.test_depends]}  # no stale rules
