@@ -10,3 +10,11 @@ python3-mcap-ros2-support-pip:
   ubuntu:
     pip:
       packages: [mcap-ros2-support]
+python3-dask-pip:
+  ubuntu:
+    pip:
+      packages: [dask]
+python3-distributed-pip:
+  ubuntu:
+    pip:
+      packages: [distributed]

@@ -45,6 +45,8 @@ KNOWN: dict[str, tuple[str, str | None]] = {
     "hypothesis": ("python3-hypothesis", "hypothesis"),
     "catkin_pkg": ("python3-catkin-pkg", "catkin_pkg"),
 }
+# a dotted import that needs another distribution than its top-level package's
+IMPORT_NEEDS = {"dask.distributed": ("dask", "distributed")}
 # keys the public rosdep database defines (ros/rosdistro rosdep/python.yaml, checked Dec 2026);
 # every other pip key must be defined in rosdep/speer.yaml
 PUBLIC_PIP_KEYS = {
@@ -68,12 +70,12 @@ def imports(roots: tuple[str, ...]) -> dict[str, set[str]]:
                 else:
                     continue
                 for name in names:
-                    top = name.split(".")[0]
-                    local = (path.parent / f"{top}.py").exists() or (REPO / "tools" / f"{top}.py").exists()
-                    ours = top in PROJECT - {"speer_msgs"} or top == "__future__" or local
-                    if top in sys.stdlib_module_names or ours:
-                        continue
-                    found.setdefault(top, set()).add(str(path.relative_to(REPO)))
+                    for top in IMPORT_NEEDS.get(name, (name.split(".")[0],)):
+                        local = (path.parent / f"{top}.py").exists() or (REPO / "tools" / f"{top}.py").exists()
+                        ours = top in PROJECT - {"speer_msgs"} or top == "__future__" or local
+                        if top in sys.stdlib_module_names or ours:
+                            continue
+                        found.setdefault(top, set()).add(str(path.relative_to(REPO)))
     return found
 
 
