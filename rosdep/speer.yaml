@@ -18,3 +18,11 @@ python3-distributed-pip:
   ubuntu:
     pip:
       packages: [distributed]
+python3-spacepackets-pip:
+  ubuntu:
+    pip:
+      packages: [spacepackets]
+python3-cfdp-py-pip:
+  ubuntu:
+    pip:
+      packages: [cfdp-py]
