@@ -29,6 +29,7 @@
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-libgpiod</exec_depend>
+  <exec_depend>python3-smbus2</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-spacepackets-pip</exec_depend>
   <exec_depend>python3-cfdp-py-pip</exec_depend>
