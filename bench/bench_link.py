@@ -1,8 +1,8 @@
 """Ground link benchmarks on loopback UDP (the link cores, no ROS), as JSON:
 
-- telemetry throughput: IMU packets a bot thread sends as fast as it can for a few seconds,
-  received live by the ground (clean link), and the goodput through the fault relay at 10 % loss
-  after repair;
+- telemetry throughput: a bot thread offers IMU packets at a fixed rate for a few seconds (1000,
+  4000, 8000 packets/s on a clean link; 2000/s through the fault relay at 10 % loss): the share
+  that arrived live and when everything had arrived after repair;
 - trim round-trip latency: ground signs + sends a trim, the bot thread verifies and acks, the
   ground verifies the ack (p50/p99 over N, both ends polling every 1 ms);
 - recovery after a 10 s outage during a 100 Hz IMU + 10 Hz state stream with a 1 MB file in
@@ -64,45 +64,49 @@ def sample(i: int) -> packets.ImuSample:
     return packets.ImuSample(t, (0.0, 0.0, 9.81), (0.0, 0.0, 9.4))
 
 
-def throughput(tmp: Path, seconds: float, faults: Faults | None) -> dict[str, float]:
+def throughput(tmp: Path, seconds: float, offered_pps: float, faults: Faults | None) -> dict[str, object]:
+    """The bot thread offers `offered_pps` IMU packets/s for `seconds`; the ground drains. Live =
+    arrived as sent; after repair = once the ground's retransmission requests have been served."""
     bot, ground, relay = pair(tmp, faults)
     stop = threading.Event()
     sent = [0]
 
     def bot_loop() -> None:
+        t0 = time.monotonic()
         i = 0
         while not stop.is_set():
-            for _ in range(50):
+            due = min(int((time.monotonic() - t0) * offered_pps), int(seconds * offered_pps))
+            while i < due:
                 bot.send_imu(sample(i))
                 i += 1
             sent[0] = i
             bot.poll()
-            time.sleep(0.0005 if faults else 0.0)
+            time.sleep(0.001)
 
     th = threading.Thread(target=bot_loop)
+    live: set[int] = set()
     got: set[int] = set()
     t0 = time.monotonic()
     th.start()
-    while time.monotonic() - t0 < seconds:
+    t_done = None
+    while time.monotonic() - t0 < seconds + 60:
         for r in ground.poll().telemetry:
             got.add(r.count)
+            if r.live:
+                live.add(r.count)
+        if sent[0] >= int(seconds * offered_pps) and len(got) >= sent[0]:
+            t_done = time.monotonic() - t0
+            break
+        time.sleep(0.0005)
     stop.set()
     th.join()
-    send_window = time.monotonic() - t0
-    # Let the repair finish (lossy case) with the bot still answering.
-    t1 = time.monotonic()
-    while faults and len(got) < sent[0] and time.monotonic() - t1 < 60:
-        bot.poll()
-        for r in ground.poll().telemetry:
-            got.add(r.count)
-        time.sleep(0.001)
-    elapsed = time.monotonic() - t0
     size = len(packets.frame(packets.PacketType.TM, packets.APID_IMU, 0, packets.encode_imu(0, sample(0))))
-    out = {"sent": sent[0], "received": len(got), "elapsed_s": round(elapsed, 3),
-           "send_window_s": round(send_window, 3),
-           "delivered_packets_per_s": round(len(got) / elapsed, 1),
-           "delivered_bytes_per_s": round(len(got) * size / elapsed, 1),
-           "complete": len(got) == sent[0] if faults else None, "packet_bytes": size}
+    n = sent[0]
+    out = {"offered_packets_per_s": offered_pps, "packet_bytes": size, "sent": n,
+           "live_fraction": round(len(live) / n, 4) if n else None,
+           "delivered_after_repair": len(got), "complete": len(got) == n,
+           "all_delivered_s_after_start": round(t_done, 3) if t_done else None,
+           "goodput_packets_per_s": round(len(got) / t_done, 1) if t_done else None}
     bot.close()
     ground.close()
     if relay:
@@ -238,8 +242,8 @@ def main() -> int:
         result = {
             "machine": {"python": platform.python_version(), "cpus": os.cpu_count(),
                         "load_avg_1m": os.getloadavg()[0]},
-            "throughput_clean": throughput(tmp / "a", a.seconds, None),
-            "throughput_10pct_loss_after_repair": throughput(tmp / "b", a.seconds, Faults(loss=0.10)),
+            "throughput_clean": [throughput(tmp / f"a{r}", a.seconds, r, None) for r in (1000, 4000, 8000)],
+            "throughput_10pct_loss": throughput(tmp / "b", a.seconds, 2000, Faults(loss=0.10)),
             "trim_round_trip": trim_latency(tmp / "c", a.trims),
             "recovery_after_outage": outage_recovery(tmp / "d", a.outage_s),
         }
