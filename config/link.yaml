@@ -7,5 +7,6 @@
 #                `python3 -c "import secrets; print(secrets.token_hex(32))" > /etc/speer/link.key`
 #                and copy the same file to the bot and the launcher.
 key_file: keys/sim_test_link.key
-ground_port: 47000      # launcher UDP port
+ground_port: 47000      # launcher UDP port (ground_link_node bind_port; its default 0 = any free
+                        # port also works: the bot follows the launcher's signed hello)
 bot_port: 47001         # bot UDP port

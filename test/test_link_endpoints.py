@@ -230,3 +230,23 @@ def test_inactivity_timeout_restarts_the_file_after_a_long_outage(tmp_path: Path
         bot.close()
         ground.close()
         relay.close()
+
+
+def test_bot_follows_the_launcher_to_a_port_it_was_not_told(tmp_path: Path) -> None:
+    ground = GroundLink(KEY, GroundLinkConfig(tmp_path / "down", bind_host="127.0.0.1", bind_port=0))
+    bot = BotLink(KEY, BotLinkConfig(tmp_path / "store", bind_host="127.0.0.1", bind_port=0, ground_port=9,
+                                     heartbeat_period_s=0.1))
+    ground.bot_address = ("127.0.0.1", bot.local_port)
+    try:
+        got: list[object] = []
+        deadline = time.monotonic() + 10
+        while not got:
+            assert time.monotonic() < deadline, (dict(bot.stats), dict(ground.stats))
+            bot.send_rate(packets.RateSample(0.0, (0.0, 0.0, 9.4)))
+            bot.poll()
+            got += ground.poll().telemetry
+            time.sleep(0.01)
+        assert bot._peer == ("127.0.0.1", ground.local_port)
+    finally:
+        bot.close()
+        ground.close()

@@ -10,6 +10,8 @@ retransmission with its cached ack), and resolved by the bot's signed ack or by 
 
 Commands go to the address authentic packets (acks, heartbeats) last came from, or to the
 configured bot address until then: behind a carrier NAT the bot's address is only known that way.
+The other way round, a signed hello (an empty retransmission request) every `hello_period_s`
+shows the bot where the launcher is, so the launcher may listen on any port (tests use port 0).
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ class GroundLinkConfig:
     bot_port: int = 47001
     command_retry_s: float = 0.25
     repair_period_s: float = 0.5
+    hello_period_s: float = 1.0  # signed keep-alive to the bot: it follows the launcher's address
     repair_requests_per_period: int = 8  # x 64 ranges each
     max_missing: int = 500_000  # per APID; older gaps are given up (counted) beyond this
     cfdp: CfdpConfig = field(default_factory=CfdpConfig)
@@ -159,6 +162,7 @@ class GroundLink:
         self._tracks = {a: _ApidTrack() for a in STORED_APIDS}
         self._pending: dict[int, _Pending] = {}
         self._next_repair = clock()
+        self._next_hello = clock()
         self.bot_address = (config.bot_host, config.bot_port)
         self.last_heard_s: float | None = None
         self.last_status: LinkStatus | None = None
@@ -224,6 +228,10 @@ class GroundLink:
         if now >= self._next_repair:
             self._next_repair = now + self.cfg.repair_period_s
             self._request_repairs()
+        if now >= self._next_hello:
+            self._next_hello = now + self.cfg.hello_period_s
+            hello = RetransmitRequest(self._control_counters.next(), STORED_APIDS[0], [])
+            self._send(retransmit_packet(self.key, self._seq.take(APID_LINK_CONTROL), hello))
         for pdu in self.files.poll():
             self._send(frame(PacketType.TC, APID_CFDP, self._seq.take(APID_CFDP), pdu))
         ev.files.extend(self.files.take_received())

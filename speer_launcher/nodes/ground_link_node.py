@@ -64,7 +64,8 @@ IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
 SPECS = (
     ParamSpec("key_file", "keys/sim_test_link.key", "HMAC key file (hex); relative = config dir", read_only=True),
     ParamSpec("bind_host", "0.0.0.0", "local UDP address", read_only=True),
-    ParamSpec("bind_port", 47000, "local UDP port (0 = any)", min_value=0, max_value=65535, read_only=True),
+    ParamSpec("bind_port", 0, "local UDP port; 0 = any free one (the bot follows the signed hello); flight: 47000",
+              min_value=0, max_value=65535, read_only=True),
     ParamSpec("bot_host", "127.0.0.1", "bot address until authentic packets show where it is", read_only=True),
     ParamSpec("bot_port", 47001, "bot UDP port", min_value=1, max_value=65535, read_only=True),
     ParamSpec("download_dir", "", "where delivered files go; empty = <tmp>/speer_downlink", read_only=True),
