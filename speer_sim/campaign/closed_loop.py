@@ -473,8 +473,8 @@ def exit_speed_sigma(sc: scenario.Scenario, plan: LaunchSolution, exit_speed: st
                                                   nz.gate_timestamp_jitter_s / dt)
     tr = sc.truth
     comp = tr.compression_m(np.array([float(plan.stepper_target_microsteps)]))
-    stroke = launch(tr.spring(), comp, np.array([tr.launcher.spring_efficiency]), plan.launch_angle_rad,
-                    tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
+    # the nominal stroke: the truth's spring with its nominal losses (loss_scale 1)
+    stroke = launch(tr.spring(), comp, plan.launch_angle_rad, tr.bot.mass_kg, sc.gravity_mps2, record_pulse=True)
     dt = 1.0 / sc.bot_timing.odr_hz
     tau = (0.5 + np.arange(-4, math.ceil(float(stroke.stroke_time_s[0]) / dt) + 6)) * dt
     push = np.interp(tau, stroke.pulse_t_s, stroke.pulse_accel_mps2[0], left=0.0, right=0.0)
