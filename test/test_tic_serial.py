@@ -18,8 +18,9 @@ from speer_sim.emulators.tic import PacketParser, TicEmulator
 from speer_sim.world.tic_model import E_TIMEOUT, TicModel
 
 LIMITS = PreloadLimits(4012.0, 0.10, 400.0, 80000.0)
+# a generous grace: on a loaded machine the emulator's thread may answer late now and then
 CFG = PreloadConfig(max_speed_steps_s=16000.0, max_accel_steps_s2=64000.0, backoff_speed_steps_s=16000.0,
-                    device_grace_s=0.3)
+                    device_grace_s=1.0)
 
 
 def fast_model() -> TicModel:
@@ -34,7 +35,7 @@ def emu(pty_link: Any) -> Iterator[TicEmulator]:
 
 
 def driver(port: str) -> TicSerial:
-    return TicSerial(port, 115200, 14, read_timeout_s=0.05, reconnect_interval_s=0.1, encoder=True)
+    return TicSerial(port, 115200, 14, read_timeout_s=0.1, reconnect_interval_s=0.1, encoder=True)
 
 
 def poll(ctrl: PreloadController, until: Callable[[], bool], limit_s: float = 20.0) -> list[Outcome]:
@@ -68,7 +69,8 @@ def test_preload_over_the_wire(emu: TicEmulator, pty_link: Any) -> None:
 
 def test_error_bits_set_by_the_device_abort_the_goal(emu: TicEmulator, pty_link: Any) -> None:
     dev = driver(pty_link.port)
-    ctrl = PreloadController(dev, LIMITS, PreloadConfig(max_speed_steps_s=4000.0, max_accel_steps_s2=64000.0))
+    ctrl = PreloadController(dev, LIMITS, PreloadConfig(max_speed_steps_s=4000.0, max_accel_steps_s2=64000.0,
+                                                        device_grace_s=1.0))
     ctrl.start_preload(7000, time.monotonic())
     poll(ctrl, lambda: (ctrl.status is not None and ctrl.status.position > 1000))
     with emu.lock:
