@@ -165,3 +165,26 @@ def test_known_zero_homing_takes_the_current_position_as_zero() -> None:
     assert ctrl.phase == Phase.LOADING  # no homing motion
     run(ctrl, clock, lambda: ctrl.phase == Phase.HOLDING)
     assert dev.model.position == 800.0
+
+
+def test_a_repeated_cancel_is_one_back_off() -> None:
+    ctrl, dev, clock, _ = rig()
+    op = ctrl.start_preload(7000, clock())
+    run(ctrl, clock, lambda: dev.true_compression_m > 0.03)
+    for _ in range(3):  # the node asks every tick while the cancel is pending
+        ctrl.cancel(op, clock())
+        clock.t += 0.05
+        ctrl.update(clock.t)
+    backoff_targets = [v for _, c, v in dev.model.commands if c == 0xE0 and v == 0]
+    assert len(backoff_targets) == 1
+    out = run(ctrl, clock, lambda: ctrl.phase == Phase.IDLE)
+    assert out[-1].canceled and dev.true_compression_m == 0.0
+
+
+def test_detension_of_a_lost_device_answers_with_the_reason() -> None:
+    ctrl, dev, clock, _ = rig()
+    dev.lost = True
+    op = ctrl.start_detension(clock())
+    out = ctrl.take_outcomes()
+    assert out[0].op_id == op and not out[0].success and "device lost" in out[0].message
+    assert not ctrl.busy  # the node keeps serving: the next call is not refused as busy

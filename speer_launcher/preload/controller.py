@@ -184,25 +184,27 @@ class PreloadController:
             return op.op_id
         s = self.status
         assert s is not None
-        if s.position_uncertain:
-            if self.cfg.homing == "limit_switch":
-                self._prepare(self.cfg.backoff_speed_steps_s)
-                self._home(now)  # homing reverse is detensioning: it ends at the relaxed switch
+        try:
+            if s.position_uncertain:
+                if self.cfg.homing == "limit_switch":
+                    self._prepare(self.cfg.backoff_speed_steps_s)
+                    self._home(now)  # homing reverse is detensioning: it ends at the relaxed switch
+                else:
+                    self._finish(op, False, "position unknown (known-zero homing): cannot detension blind; "
+                                 "inspect the spring, then preload or home")
+            elif s.position == 0 and s.velocity == 0 and self.phase != Phase.HOLDING:
+                self._finish(op, True, "already detensioned (at zero)")
             else:
-                self._finish(op, False, "position unknown (known-zero homing): cannot detension blind; inspect "
-                             "the spring, then preload or home")
-            return op.op_id
-        if s.position == 0 and s.velocity == 0 and self.phase != Phase.HOLDING:
-            self._finish(op, True, "already detensioned (at zero)")
-            return op.op_id
-        self._release(now, "detensioning")
+                self._release(now, "detensioning")
+        except BackendError as exc:
+            self._fault(f"Tic unavailable: {exc}")
         return op.op_id
 
     def cancel(self, op_id: int, now: float) -> None:
         """Cancel a preload: it backs off to zero, then ends as canceled."""
         op = self._op
-        if op is None or op.op_id != op_id or op.kind != "preload":
-            return
+        if op is None or op.op_id != op_id or op.kind != "preload" or op.canceled:
+            return  # not ours, or already backing off for this cancel
         op.canceled = True
         self._abort(now, "cancelled")
 
