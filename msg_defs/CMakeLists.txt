@@ -29,6 +29,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveLaunch.srv"
   "srv/UploadPlan.srv"
   "srv/ArmBot.srv"
+  "srv/SendTrim.srv"
   "srv/RayCast.srv"
   "srv/SetElevation.srv"
   "srv/SetTilt.srv"
