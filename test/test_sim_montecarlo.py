@@ -128,7 +128,9 @@ def test_negative_spin_plan_flies_reversed_and_lands_as_softly(calibrated) -> No
         lambda p: replace(p, ignition_time_s=p.ignition_time_s + 0.1),
         lambda p: replace(p, wheel_speeds_radps=(p.wheel_speeds_radps[1], p.wheel_speeds_radps[0])),
         lambda p: replace(p, cone_angle_rad=p.cone_angle_rad * 0.7),
-        lambda p: replace(p, stepper_target_microsteps=int(p.stepper_target_microsteps * 1.05)),
+        # 5 % short: 3.8 m/s on test_pit_40m with the rover at the lip (5 % long lands at 1.6 m/s there:
+        # the auto angle is 39 deg and an early arrival costs less than a late one)
+        lambda p: replace(p, stepper_target_microsteps=int(p.stepper_target_microsteps * 0.95)),
     ],
 )
 def test_a_solver_bug_shows_as_a_hard_landing(nominal, bug) -> None:  # type: ignore[no-untyped-def]
@@ -305,20 +307,53 @@ def test_release_jitter_leaves_its_phase_error(nominal) -> None:  # type: ignore
     assert angle > math.radians(4.0)
 
 
-def test_line_of_sight_is_reported_and_can_be_required(capsys: pytest.CaptureFixture[str]) -> None:
-    """From the tube exit the lip hides the floor site: every run's ray is blocked. By default the
-    numbers are the 'site known some other way' case; --require-line-of-sight fails those runs."""
+def test_the_sensor_head_at_the_lip_sees_the_site_in_every_run(capsys: pytest.CaptureFixture[str]) -> None:
+    """The rover parked at the lip (config/sensor_head.yaml): every run's beam reaches the site, so
+    requiring line of sight changes nothing."""
     argv = ["montecarlo", "--scenario", "test_pit_40m", "--runs", "16", "--seed", "3", "--workers", "1", "--json"]
     assert main(argv) == 0
     free = json.loads(capsys.readouterr().out)
     los = free["line_of_sight"]
-    assert los["nominal_blocked"] is True and los["blocked_fraction"] == 1.0 and los["required"] is False
-    assert los["nominal_hit_m"] < 10.0 < los["site_range_m"]
+    assert los["nominal_blocked"] is False and los["blocked_fraction"] == 0.0 and los["required"] is False
+    assert los["nominal_hit_m"] == pytest.approx(los["site_range_m"], abs=0.3)
     assert "--require-line-of-sight" in los["note"]
+    assert main([*argv, "--require-line-of-sight"]) == 0
+    strict = json.loads(capsys.readouterr().out)
+    assert strict["line_of_sight"]["required"] is True and strict["line_of_sight"]["blocked_fraction"] == 0.0
+    assert strict["landed_fraction"] == free["landed_fraction"] > 0.0
+    assert strict["touchdown_speed_mps"] == free["touchdown_speed_mps"]
+
+
+OLD_PIT = {"lip_distance_m": 5.0, "far_wall_distance_m": 45.0}  # test_pit_40m before the rover parked at the lip
+
+
+def _with_head(tmp_path: Path, head: dict, geometry: dict | None = None, target_x: float | None = None) -> Path:  # type: ignore[type-arg]
+    data = yaml.safe_load(scenario_path("test_pit_40m").read_text())
+    data["launcher_pose"]["sensor_head"] = head
+    data["geometry"].update(geometry or {})
+    if target_x is not None:
+        data["target"]["x_m"] = target_x
+    path = tmp_path / "head.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_sensor_at_the_tube_exit_is_blocked_and_required_line_of_sight_fails_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The geometry before the sensing issue (rangefinder at the tube exit, lip 5 m out): the lip
+    hides the floor in every run; by default the numbers are the 'site known some other way' case,
+    --require-line-of-sight fails those runs."""
+    path = _with_head(tmp_path, {"position_m": [0.0, 0.0, 0.0]}, OLD_PIT, 17.0)
+    argv = ["montecarlo", "--scenario", str(path), "--runs", "16", "--seed", "3", "--workers", "1", "--json"]
+    assert main(argv) == 0
+    free = json.loads(capsys.readouterr().out)
+    los = free["line_of_sight"]
+    assert los["nominal_blocked"] is True and los["blocked_fraction"] == 1.0
+    assert los["nominal_hit_m"] < 10.0 < los["site_range_m"]
     assert free["landed_fraction"] > 0.0
     assert main([*argv, "--require-line-of-sight"]) == 0
     strict = json.loads(capsys.readouterr().out)
-    assert strict["line_of_sight"]["required"] is True
     assert strict["landed_fraction"] == strict["soft_fraction"] == 0.0
     assert strict["baseline"]["landed_fraction"] == 0.0
     assert strict["touchdown_speed_mps"] == free["touchdown_speed_mps"]  # the same flights, judged
@@ -327,19 +362,25 @@ def test_line_of_sight_is_reported_and_can_be_required(capsys: pytest.CaptureFix
 
 
 def test_a_rangefinder_on_a_mast_sees_the_site(tmp_path: Path) -> None:
-    """17.5 m above the tube exit the line to the site clears the lip: nothing is blocked and
-    requiring line of sight changes nothing."""
-    data = yaml.safe_load(scenario_path("test_pit_40m").read_text())
-    data["launcher_pose"]["rangefinder_offset_m"] = [0.0, 0.0, 17.5]
-    path = tmp_path / "mast.yaml"
-    path.write_text(yaml.safe_dump(data))
+    """The alternative to parking at the lip (DESIGN.md): 17.5 m above the tube exit, 5 m back from
+    the lip, the line to the site clears it."""
+    path = _with_head(tmp_path, {"position_m": [0.0, 0.0, 17.5]}, OLD_PIT, 17.0)
     sc = scenario.load(str(path))
     los = mc.line_of_sight(sc, mc.measure(sc, _quiet(1))[1])
     assert not los.nominal_blocked and los.nominal_hit_m == pytest.approx(los.site_range_m, abs=0.3)
-    free = mc.summary(mc.run(str(path), 12, seed=4, workers=1, with_baseline=False))
     strict = mc.summary(mc.run(str(path), 12, seed=4, workers=1, with_baseline=False, require_line_of_sight=True))
     assert strict["line_of_sight"]["blocked_fraction"] == 0.0
-    assert strict["landed_fraction"] == free["landed_fraction"] > 0.0
+    assert strict["landed_fraction"] > 0.0
+
+
+def test_the_planner_turns_the_heads_range_and_elevation_into_the_site() -> None:
+    """Noise-free, the site the planner gets from the head's range and elevation is the target."""
+    sc = scenario.load("test_pit_40m")
+    r, el = mc.measure(sc, _quiet(1))
+    x, _y, z = sc.target_point()
+    assert sc.sensor_head.launch_plane_site(float(r[0]), float(el[0])) == pytest.approx((x, z), abs=1e-9)
+    plans = mc.plan_all(sc, r, el, "finite", None, 1)
+    assert plans[0] is not None and plans[0].site_x_m == pytest.approx(x, abs=1e-9)
 
 
 class _FlatFloor:

@@ -95,13 +95,18 @@ def test_raycast_range_truth() -> None:
     r = cast_one(t, o, np.array([0.0, 0.0, -1.0]))
     zf = float(t.floor_height(np.array([20.0]), np.array([0.0]))[0])
     assert r == pytest.approx(2.0 - zf, abs=0.01)
-    # horizontal from inside the pit hits the far wall (ellipse at x = 45 on the axis)
-    assert cast_one(t, np.array([20.0, 0.0, -10.0]), np.array([1.0, 0.0, 0.0])) == pytest.approx(25.0, abs=0.05)
+    # horizontal from inside the pit hits the far wall (ellipse at x = far_wall_distance_m on the axis)
+    far = sc.geometry.far_wall_distance_m
+    assert cast_one(t, np.array([20.0, 0.0, -10.0]), np.array([1.0, 0.0, 0.0])) == pytest.approx(far - 20.0, abs=0.05)
     # from the tube exit at the lip's height the floor is hidden: a ray at the site's elevation
     # hits the near ground, not the floor 40 m down
     x, _, z = sc.target_point()
-    assert cast_one(t, np.zeros(3), boresight(math.atan2(z, x))) < 10.0
+    assert cast_one(t, np.zeros(3), boresight(math.atan2(z, x))) < 2.0
     assert math.isinf(cast_one(t, np.zeros(3), boresight(0.2)))
+    # from the sensor head (rover at the lip) the same site is in sight
+    o = np.array(sc.sensor_head.position_m)
+    site = np.array(sc.target_point())
+    assert cast_one(t, o, (site - o) / np.linalg.norm(site - o)) == pytest.approx(np.linalg.norm(site - o), abs=0.05)
 
 
 def test_camera_render_shading_and_shadow() -> None:

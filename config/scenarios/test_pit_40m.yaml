@@ -1,16 +1,16 @@
-# A shallow pit a D12 can reach: lip at 5 m, floor 40 m below the tube exit (DESIGN.md sensitivity case).
+# A shallow pit a D12 can reach: floor 40 m below the tube exit, lip 1.2 m out (the rover parked at the lip).
 name: test_pit_40m
-description: Shallow test pit, lip 5 m from the launcher, floor 40 m down, 40 m across.
+description: Shallow test pit, lip 1.2 m from the launcher (rover parked at the lip), floor 40 m down, 40 m across.
 gravity_mps2: 1.62
 motor: D12
 geometry:
-  lip_distance_m: 5.0
+  lip_distance_m: 1.2
   floor_depth_m: 40.0
-  far_wall_distance_m: 45.0
+  far_wall_distance_m: 41.2
   lip_height_m: 0.0
   overhang_m: 0.0
 target:            # nominal landing site on the floor (launch frame)
-  x_m: 17.0
+  x_m: 13.2
   y_m: 0.0
 terrain:
   width_m: 40.0
@@ -33,7 +33,9 @@ noise:             # 1 sigma; may be raised above the hardware floors, never low
   gyro_noise_density_mdps_rthz: 3.8
   gyro_bias_dps: 1.0
   launch_angle_deg: 0.1
-launcher_pose: {exit_height_m: 0.5, azimuth_deg: 0.0, camera_offset_m: [0.0, 0.0, 0.3], camera_pitch_deg: -35.0}
+# The rover parks with its sensor mast 0.3 m behind the lip (config/sensor_head.yaml): the head sees the site.
+# Before the sensing issue the lip was 5 m out and the site hidden behind it (x values were 3.8 m larger).
+launcher_pose: {exit_height_m: 0.5, azimuth_deg: 0.0}
 # The hardware the world flies: config/bot.yaml + config/launcher.yaml with any field overridden
 # here, e.g. {bot: {mass_kg: 1.05}, launcher: {spring_efficiency: 0.90}} (speer_sim/truth.py).
 truth: {}

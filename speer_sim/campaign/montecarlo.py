@@ -127,13 +127,12 @@ def bot_params() -> BotParams:
 def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
     """Noisy (range, elevation) of the nominal site for each run, from the rangefinder's origin.
 
-    The model is the straight line to the site, whether or not the rangefinder could see it: from
-    a sensor at the tube exit a floor site is hidden behind the lip (a real line of sight needs a
-    mast, ~17 m on test_pit_40m). line_of_sight() reports that honestly, and
-    run(require_line_of_sight=True) counts the blocked runs as failed.
+    The model is the straight line to the site from the sensor head's rangefinder pointed at it
+    (speer_common/sensor_head.py), whether or not it could see it: line_of_sight() casts that ray,
+    and run(require_line_of_sight=True) counts the blocked runs as failed.
     """
     x, y, z = sc.target_point()
-    o = np.array(sc.launcher_pose.rangefinder_offset_m)
+    o = rangefinder_origin(sc)
     dx, dy, dz = x - o[0], y - o[1], z - o[2]
     r_true = math.sqrt(dx * dx + dy * dy + dz * dz)
     el_true = math.atan2(dz, math.hypot(dx, dy))
@@ -143,8 +142,9 @@ def measure(sc: scenario.Scenario, d: Draws) -> tuple[FloatArray, FloatArray]:
 LOS_TOLERANCE_M = 1.0  # a ray stopping this much short of the site is blocked, not grazing the floor
 LOS_NOTE = (
     "line of sight: the measurement model is the straight line to the site; the rangefinder's ray at "
-    "each run's elevation is also cast into the terrain. Blocked = it hits something more than "
-    f"{LOS_TOLERANCE_M:g} m short of the site (the lip hides the floor from a sensor at the tube exit). "
+    "each run's elevation is also cast into the terrain from the sensor head (config/sensor_head.yaml). "
+    f"Blocked = it hits something more than {LOS_TOLERANCE_M:g} m short of the site (the lip hides the "
+    "floor from a sensor too far back or too low). "
     "Default numbers: the site known some other way; --require-line-of-sight counts blocked runs as failed."
 )
 
@@ -161,10 +161,17 @@ class LineOfSight:
         return float(np.mean(self.blocked)) if self.blocked.size else 0.0
 
 
+def rangefinder_origin(sc: scenario.Scenario) -> FloatArray:
+    """The rangefinder's optical origin with the sensor head pointed at the nominal site."""
+    head = sc.sensor_head
+    return head.rangefinder_origin(*head.point_at(np.array(sc.target_point())))
+
+
 def line_of_sight(sc: scenario.Scenario, elevations_rad: FloatArray) -> LineOfSight:
-    """Cast the nominal line and every run's measured ray (site azimuth, noisy elevation)."""
+    """Cast the nominal line and every run's measured ray (site azimuth, noisy elevation) from the
+    sensor head's rangefinder."""
     x, y, z = sc.target_point()
-    o = np.array(sc.launcher_pose.rangefinder_offset_m, dtype=float)
+    o = rangefinder_origin(sc)
     los = np.array([x, y, z]) - o
     r_site = float(np.linalg.norm(los))
     terrain = sc.terrain()
@@ -203,12 +210,10 @@ def _solve_chunk(args: tuple[FloatArray, FloatArray, float | None]) -> list[Laun
 
     ranges, elevs, angle = args
     sc = _W["sc"]
-    o = sc.launcher_pose.rangefinder_offset_m
     out: list[LaunchSolution | None] = []
     for r, el in zip(ranges, elevs, strict=True):
-        try:
-            site0 = LaunchSite.from_range_elevation(float(r), float(el))
-            site = LaunchSite(site0.x_m + o[0], site0.z_m + o[2])
+        try:  # the rover has turned to the site: it lies in the launch plane (sensor_head.py)
+            site = LaunchSite(*sc.sensor_head.launch_plane_site(float(r), float(el)))
             sol = solve(
                 site,
                 sc.geometry,
@@ -257,9 +262,9 @@ def nominal_angle(
     bot: BotParams | None = None,
 ) -> float | None:
     """The launcher's angle choice for the nominal site (auto), kept for the noisy re-plans."""
-    x, _y, z = sc.target_point()
+    r, el = measure(sc, Draws.none(1))
     _init_worker(sc.source, model, launcher, config, bot)
-    sols = _solve_chunk((np.array([math.hypot(x, z)]), np.array([math.atan2(z, x)]), None))
+    sols = _solve_chunk((r, el, None))
     s = sols[0]
     return s.launch_angle_rad if s is not None and s.feasible else None
 

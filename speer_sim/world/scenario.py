@@ -1,7 +1,8 @@
 """Scenario YAML loader with strict validation (file, field and reason in every error).
 
 Top-level keys shared with the solver node: name, description, gravity_mps2, motor, geometry
-(exactly PitGeometry's fields). The simulator's own: target, terrain, sun, noise, launcher_pose and
+(exactly PitGeometry's fields). The simulator's own: target, terrain, sun, noise, launcher_pose
+(tube exit height, the rover's azimuth, `sensor_head:` overrides of config/sensor_head.yaml),
 truth (the real bot and launcher: config/bot.yaml and config/launcher.yaml with these fields
 overridden, see truth.py) and bot_timing (the bot's IMU launch detection, see bot_timing.py).
 """
@@ -21,6 +22,7 @@ from speer_common.config_files import scenario_path
 from speer_common.motor import Motor
 from speer_common.paths import config_dir
 from speer_common.plan import InputError, PitGeometry
+from speer_common.sensor_head import SensorHead, load_sensor_head
 from speer_sim.dynamics.thrust import ThrustCurve, from_motor
 from speer_sim.world.bot_timing import BotTimingError, BotTimingParams
 from speer_sim.world.noise import NoiseError, NoiseModel
@@ -42,10 +44,7 @@ class ScenarioError(ValueError):
 @dataclass(frozen=True)
 class LauncherPose:
     exit_height_m: float = 0.5  # tube exit above the plateau under the launcher
-    azimuth_rad: float = 0.0
-    camera_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.3)  # camera above the tube exit
-    camera_pitch_rad: float = math.radians(-35.0)  # below horizon < 0
-    rangefinder_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    azimuth_rad: float = 0.0  # the rover's heading at the start (sim_world takes later turns as commands)
 
 
 @dataclass(frozen=True)
@@ -65,6 +64,7 @@ class Scenario:
     launcher_pose: LauncherPose
     truth: Truth  # the hardware the world flies (never the planner's copy)
     bot_timing: BotTimingParams  # the bot's IMU launch detection (bot_timing.py)
+    sensor_head: SensorHead  # config/sensor_head.yaml with launcher_pose.sensor_head overrides
 
     def terrain(self) -> Terrain:
         return _terrain_cache(self.terrain_spec)
@@ -239,30 +239,24 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
     bould = _section(src, ter, "boulders", required=False)
     _check_keys(src, bould, "terrain.boulders", {"count", "radius_min_m", "radius_max_m", "clear_radius_m"})
     pose_d = _section(src, data, "launcher_pose", required=False)
-    _check_keys(
-        src,
-        pose_d,
-        "launcher_pose",
-        {"exit_height_m", "azimuth_deg", "camera_offset_m", "camera_pitch_deg", "rangefinder_offset_m"},
-    )
+    moved = sorted(k for k in ("camera_offset_m", "camera_pitch_deg", "rangefinder_offset_m") if k in pose_d)
+    if moved:
+        raise ScenarioError(
+            src,
+            f"launcher_pose.{moved[0]}",
+            "moved: the camera and rangefinder pose is config/sensor_head.yaml; override its fields under "
+            "launcher_pose.sensor_head (e.g. position_m: [x, y, z])",
+        )
+    _check_keys(src, pose_d, "launcher_pose", {"exit_height_m", "azimuth_deg", "sensor_head"})
     exit_h = _num(src, "launcher_pose.exit_height_m", pose_d.get("exit_height_m", 0.5), non_negative=True)
-
-    def vec3(key: str, default: tuple[float, float, float]) -> tuple[float, float, float]:
-        v = pose_d.get(key, list(default))
-        if not isinstance(v, list) or len(v) != 3:
-            raise ScenarioError(src, f"launcher_pose.{key}", f"must be a list of 3 numbers, got {v!r}")
-        a, b, c = (_num(src, f"launcher_pose.{key}", x) for x in v)
-        return (a, b, c)
-
     pose = LauncherPose(
         exit_height_m=exit_h,
         azimuth_rad=math.radians(_num(src, "launcher_pose.azimuth_deg", pose_d.get("azimuth_deg", 0.0))),
-        camera_offset_m=vec3("camera_offset_m", (0.0, 0.0, 0.3)),
-        camera_pitch_rad=math.radians(
-            _num(src, "launcher_pose.camera_pitch_deg", pose_d.get("camera_pitch_deg", -35.0))
-        ),
-        rangefinder_offset_m=vec3("rangefinder_offset_m", (0.0, 0.0, 0.0)),
     )
+    try:
+        head = load_sensor_head().with_overrides(pose_d.get("sensor_head") or {}, "launcher_pose.sensor_head")
+    except InputError as exc:
+        raise ScenarioError(src, "launcher_pose.sensor_head", str(exc)) from exc
     count = bould.get("count", 0)
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
         raise ScenarioError(src, "terrain.boulders.count", f"must be an integer >= 0, got {count!r}")
@@ -356,4 +350,5 @@ def from_mapping(data: Any, src: str = "<scenario>", motors: Path | None = None)
         launcher_pose=pose,
         truth=truth,
         bot_timing=bot_timing,
+        sensor_head=head,
     )

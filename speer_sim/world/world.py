@@ -22,7 +22,7 @@ from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
 from speer_sim.dynamics.spring_launch import launch
 from speer_sim.sensors.imu_model import ImuTruth
-from speer_sim.sensors.raycast import boresight, cast_one
+from speer_sim.sensors.raycast import cast_one
 from speer_sim.world import scenario
 from speer_sim.world.truth import Truth
 
@@ -231,8 +231,7 @@ class SimWorld:
         """Range along a unit ray to the terrain (inf when nothing is hit within max_range_m)."""
         return cast_one(self.sc.terrain(), origin, direction, max_range_m)
 
-    def range_truth(self, azimuth_rad: float | None = None) -> float:
-        """Range along the launcher's boresight (default azimuth: the launcher's)."""
-        o = np.array(self.sc.launcher_pose.rangefinder_offset_m)
-        az = self.sc.launcher_pose.azimuth_rad if azimuth_rad is None else azimuth_rad
-        return cast_one(self.sc.terrain(), o, boresight(self.elevation_rad, az))
+    def range_truth(self) -> float:
+        """Range along the sensor head's rangefinder beam at its survey pointing (config/sensor_head.yaml)."""
+        head = self.sc.sensor_head
+        return cast_one(self.sc.terrain(), head.rangefinder_origin(), head.rangefinder_direction())
