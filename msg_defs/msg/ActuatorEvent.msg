@@ -6,6 +6,7 @@ uint8 EVENT_LOAD_ATTITUDE=3      # value[0..3] = bot attitude quaternion x, y, z
 uint8 EVENT_RELEASE=4            # latch opened: launch
 uint8 EVENT_IGNITE=5             # igniter line fired
 uint8 EVENT_RESET=6              # new bot in the launcher
+uint8 EVENT_SET_AZIMUTH=7        # value[0] = launcher (rover) azimuth rad, terrain frame, left of its x > 0
 std_msgs/Header header
 uint8 event                      # EVENT_* above
 float64[] value                  # per EVENT_* above (SI: rad, m, rad/s)

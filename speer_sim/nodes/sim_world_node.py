@@ -6,7 +6,10 @@ Subscribes `sim/actuator_events` (speer_msgs/ActuatorEvent). Publishes `/clock`
 terrain frame, angular in body axes), `sim/bot_phase` (std_msgs/String: loaded, flying, landed),
 `sim/imu_truth` (sensor_msgs/Imu, body frame, no noise) and
 `sim/range_truth` (sensor_msgs/Range along the launcher boresight). Serves `sim/ray_cast`
-(speer_msgs/RayCast: any ray into the terrain, for sensor backends). Sim backends add their own noise.
+(speer_msgs/RayCast: any ray into the terrain, for sensor backends; frame_id "launcher" takes and
+answers it in the launch frame at the rover's current azimuth, "" or "terrain" in the terrain frame,
+anything else is answered as no hit and counted). ActuatorEvent EVENT_SET_AZIMUTH turns the rover
+(the launch plane of the next release; refused with a bot released). Sim backends add their own noise.
 Frames: "terrain" is the scenario's frame (origin at the tube exit, z up; terrain, target and ray
 casts), the launch frame of the plan rotated by the launcher's azimuth about z. The loading attitude
 event is a launch-frame command, as the plan gives it (world.py, spin_transfer.py).
@@ -35,6 +38,7 @@ from speer_sim.world.world import SimWorld
 
 RAY_CAST_DEFAULT_MAX_M = 500.0
 TERRAIN_FRAME = "terrain"  # the world's truth frame (see the module docstring)
+LAUNCH_FRAME = "launcher"  # RayCast frame_id of the launch frame at the rover's current azimuth
 
 PARAMS = (
     ParamSpec("scenario", "test_pit_40m", "scenario name in config/scenarios or a YAML path", read_only=True),
@@ -103,6 +107,8 @@ class SimWorldNode(Node):
                 self.world.ignite(t)
             elif msg.event == e.EVENT_RESET:
                 self.world.reset()
+            elif msg.event == e.EVENT_SET_AZIMUTH:
+                self.world.set_azimuth(v[0])
             else:
                 self.diagnostics.health.count("unknown_events")
                 self.get_logger().warning(f"unknown actuator event {msg.event}", throttle_duration_sec=5.0)
@@ -120,6 +126,13 @@ class SimWorldNode(Node):
         """Truth range along any ray; a zero direction is answered as no hit, never raised."""
         o = np.array([request.origin.x, request.origin.y, request.origin.z], dtype=float)
         d = np.array([request.direction.x, request.direction.y, request.direction.z], dtype=float)
+        launch = request.frame_id == LAUNCH_FRAME
+        if launch:  # the launch frame turns with the rover: same origin, rotated by its azimuth
+            o, d = self.world.to_terrain(o), self.world.to_terrain(d)
+        elif request.frame_id not in ("", TERRAIN_FRAME):
+            self.diagnostics.health.count("rejected_ray_casts")
+            response.hit, response.range_m = False, math.inf
+            return response
         norm = float(np.linalg.norm(d))
         max_range = request.max_range_m if request.max_range_m > 0.0 else RAY_CAST_DEFAULT_MAX_M
         rng_m = self.world.cast(o, d / norm, max_range) if norm > 0.0 and np.all(np.isfinite(o)) else math.inf
@@ -127,6 +140,8 @@ class SimWorldNode(Node):
         response.range_m = float(rng_m)
         if response.hit:
             hit = o + d / norm * rng_m
+            if launch:
+                hit = self.world.to_launch(hit)
             response.point.x, response.point.y, response.point.z = (float(x) for x in hit)
         return response
 

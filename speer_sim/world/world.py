@@ -63,6 +63,7 @@ class SimWorld:
         self.lp = self.truth.launcher
         self.rng = np.random.default_rng(seed)
         self.saturated_wheel_commands = 0
+        self.azimuth_rad = sc.launcher_pose.azimuth_rad  # the rover's heading (set_azimuth turns it)
         self.reset()
 
     def reset(self) -> None:
@@ -110,6 +111,14 @@ class SimWorld:
         self.wheels = clipped
         return saturated
 
+    def set_azimuth(self, rad: float) -> None:
+        """The rover turns the launcher to `rad` (terrain frame, left of its x > 0): the launch
+        plane of the next release. Refused with a bot in the air (the rover holds still)."""
+        _finite("azimuth", (rad,))
+        if self.release_t is not None:
+            raise ActuatorEventError("azimuth: the rover does not turn with a bot released (reset first)")
+        self.azimuth_rad = math.remainder(float(rad), 2 * math.pi)
+
     def load_attitude(self, q_wxyz: FloatArray) -> None:
         q = np.asarray(q_wxyz, dtype=float)
         _finite("attitude", q)
@@ -139,7 +148,7 @@ class SimWorld:
         slips = self.rng.normal(0.0, nz.wheel_slip_rel, 2) if self.noise else np.zeros(2)
         r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
         w_b = body_rates(self.wheels[0], self.wheels[1], slips[0], slips[1], r_bot, r_wheel)
-        th, az = self.elevation_rad, self.sc.launcher_pose.azimuth_rad
+        th, az = self.elevation_rad, self.azimuth_rad
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
         self.release_t = t_now + self.stroke_s  # separation instant (flight t = 0)
@@ -184,12 +193,12 @@ class SimWorld:
             float(self._flight.t_s[0]),
             self.sc.gravity_mps2,
             np.zeros(3),
-            self.sc.launcher_pose.azimuth_rad,
+            self.azimuth_rad,
         )
 
     def _q_load_terrain(self) -> FloatArray:
         """The loading attitude (a launch-frame command) in the terrain frame."""
-        return quat_mul(launch_to_terrain(self.sc.launcher_pose.azimuth_rad)[None, :], self.q_load[None, :])[0]
+        return quat_mul(launch_to_terrain(self.azimuth_rad)[None, :], self.q_load[None, :])[0]
 
     # --- truth queries -----------------------------------------------------------------------
     def bot(self, t_now: float) -> BotTruth:
@@ -231,7 +240,19 @@ class SimWorld:
         """Range along a unit ray to the terrain (inf when nothing is hit within max_range_m)."""
         return cast_one(self.sc.terrain(), origin, direction, max_range_m)
 
+    def to_terrain(self, v: FloatArray) -> FloatArray:
+        """A launch-frame vector (or point: same origin) in the terrain frame at the rover's azimuth."""
+        c, s = math.cos(self.azimuth_rad), math.sin(self.azimuth_rad)
+        x, y, z = (float(a) for a in v)
+        return np.array([c * x - s * y, s * x + c * y, z])
+
+    def to_launch(self, v: FloatArray) -> FloatArray:
+        c, s = math.cos(self.azimuth_rad), math.sin(self.azimuth_rad)
+        x, y, z = (float(a) for a in v)
+        return np.array([c * x + s * y, -s * x + c * y, z])
+
     def range_truth(self) -> float:
         """Range along the sensor head's rangefinder beam at its survey pointing (config/sensor_head.yaml)."""
         head = self.sc.sensor_head
-        return cast_one(self.sc.terrain(), head.rangefinder_origin(), head.rangefinder_direction())
+        o = self.to_terrain(head.rangefinder_origin())
+        return cast_one(self.sc.terrain(), o, self.to_terrain(head.rangefinder_direction()))
