@@ -28,6 +28,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/UploadPlan.srv"
   "srv/ArmBot.srv"
   "srv/RayCast.srv"
+  "srv/MeasureRange.srv"
   "action/Preload.action"
   "action/SpinUp.action"
   "action/LaunchBot.action"

@@ -15,3 +15,6 @@ float64 elevation_stddev_rad     # rad, 1-sigma of elevation_rad
 float64 slope_rad                # rad, local floor slope at the site estimated from the image
 float64 roughness_m              # m, local height spread (boulders) at the site
 float64 score                    # 1, site score from the selector (0 worst .. 1 best)
+float64 pixel_u                  # px, column of the site in the camera image it was chosen in (x right)
+float64 pixel_v                  # px, row (y down)
+bool range_measured              # true: range_m and position come from the rangefinder; false: predicted from the pit prior

@@ -15,6 +15,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "solve": ("speer_launcher.cli.solve", "solve a launch plan for one site"),
     "envelope": ("speer_launcher.cli.envelope", "deepest reachable floor for a motor"),
     "montecarlo": ("speer_sim.campaign.cli_montecarlo", "plan-and-fly Monte Carlo on a scenario"),
+    "select-site": ("speer_launcher.cli.select_site", "pick a landing site in a saved camera image"),
     "sim": ("speer_sim.campaign.cli_mission", "run a whole simulated mission and print its report"),
 }
 

@@ -1,7 +1,135 @@
-"""`camera_node`: camera node. Placeholder until the sensing issue delivers it."""
+"""`camera_node` (namespace /launcher): the Pi Camera v2 on the sensor head.
 
-from speer_common.node_main import not_built
+ROS interface (relative names; under /launcher: /launcher/camera/image_raw, /launcher/camera/camera_info):
+- publishes `camera/image_raw` (sensor_msgs/Image; sim: mono8, v4l2: bgr8) and `camera/camera_info`
+  (sensor_msgs/CameraInfo: IMX219 intrinsics from config/camera.yaml scaled to width x height,
+  plumb_bob with zero distortion, frame_id `frame_id`) at `rate_hz`, both stamped from the node
+  clock at publication, with the same stamp.
+- `/diagnostics`: frames, black_frames, saturated_frames, errors by name, last_error.
+Parameters: backend (sim | v4l2), width, height, rate_hz, frame_id, camera_config, device (v4l2:
+/dev/video0 or an index), scenario (sim: the scenario rendered from its sensor head at the survey
+pointing; the render runs once, in a worker thread), fault (sim: none | black | saturated).
+A black or saturated frame is still published (it is what the camera sees) and counted; the site
+selector refuses it with that reason. The sim camera renders at the scenario's launcher azimuth.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.node import Node
+
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import BackendError, StartupError
+from speer_common.node_main import run_node
+from speer_common.params import ParamSpec, backend_spec, declare
+from speer_common.plan import InputError
+from speer_launcher.drivers.camera.backends import REGISTRY, CameraBackend, Frame, SimCamera, V4l2Camera
+from speer_launcher.sensing.camera_model import Intrinsics, imx219
+
+SPECS = (
+    backend_spec(REGISTRY.names()),
+    ParamSpec("width", 640, "image width, px", min_value=16, max_value=3280, read_only=True),
+    ParamSpec("height", 480, "image height, px", min_value=12, max_value=2464, read_only=True),
+    ParamSpec("rate_hz", 1.0, "publication rate, Hz", min_value=0.05, max_value=30.0, read_only=True),
+    ParamSpec("frame_id", "camera_optical", "optical frame (x right, y down, z forward)"),
+    ParamSpec("camera_config", "", "camera YAML (sensor, lens); empty = <config dir>/camera.yaml", read_only=True),
+    ParamSpec("device", "/dev/video0", "v4l2: device path or index", read_only=True),
+    ParamSpec("scenario", "test_pit_40m", "sim: scenario rendered from its sensor head", read_only=True),
+    ParamSpec("fault", "none", "sim fault knob", choices=("none", "black", "saturated")),
+)
+
+
+def image_msg(frame: Frame, stamp: Any, frame_id: str) -> Any:
+    from sensor_msgs.msg import Image
+
+    msg = Image()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.height, msg.width = int(frame.shape[0]), int(frame.shape[1])
+    channels = 1 if frame.ndim == 2 else int(frame.shape[2])
+    msg.encoding = "mono8" if channels == 1 else "bgr8"
+    msg.is_bigendian = 0
+    msg.step = msg.width * channels
+    msg.data = frame.tobytes()
+    return msg
+
+
+def camera_info_msg(k: Intrinsics, stamp: Any, frame_id: str) -> Any:
+    from sensor_msgs.msg import CameraInfo
+
+    msg = CameraInfo()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.width, msg.height = k.width, k.height
+    msg.distortion_model = "plumb_bob"
+    msg.d = [0.0] * 5
+    msg.k = k.k()
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return msg
+
+
+class CameraNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("camera", **kwargs)
+        from sensor_msgs.msg import CameraInfo, Image
+
+        self.params = p = declare(self, SPECS)
+        w, h = int(p["width"]), int(p["height"])
+        try:
+            self.intrinsics = imx219(w, h, str(p["camera_config"]) or None)
+        except InputError as exc:
+            raise StartupError(f"camera_config: {exc}") from None
+        self.diagnostics = DiagnosticsPublisher(self, "camera", f"pi camera v2 ({p['backend']})")
+        self.backend: CameraBackend
+        if p["backend"] == "sim":
+            self.backend = SimCamera(str(p["scenario"]), w, h, str(p["fault"]))
+        else:
+            self.backend = V4l2Camera(str(p["device"]), w, h)
+        try:
+            self.backend.configure()
+            self.backend.activate()
+            self.diagnostics.health.ok("configured")
+        except BackendError as exc:
+            if not exc.retriable:
+                raise StartupError(str(exc)) from None
+            self.diagnostics.health.error(type(exc).__name__, str(exc))
+        self.image_pub = self.create_publisher(Image, "camera/image_raw", 2)
+        self.info_pub = self.create_publisher(CameraInfo, "camera/camera_info", 2)
+        self.timer = self.create_timer(1.0 / float(p["rate_hz"]), self.on_timer)
+
+    def on_timer(self) -> None:
+        if isinstance(self.backend, SimCamera):
+            self.backend.fault = str(self.params["fault"])
+        now = self.get_clock().now()
+        h = self.diagnostics.health
+        try:
+            frame = self.backend.grab(now.nanoseconds * 1e-9)
+        except BackendError as exc:
+            h.error(type(exc).__name__, str(exc))
+            self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
+            return
+        if frame is None:
+            h.warn("no frame yet (rendering)" if isinstance(self.backend, SimCamera) else "no frame")
+            return
+        level = float(frame.mean())
+        if level < 8.0:
+            h.count("black_frames")
+            h.warn(f"black frame (mean level {level:.1f}/255)")
+        elif float((frame >= 250).mean()) > 0.5:
+            h.count("saturated_frames")
+            h.warn("saturated frame")
+        else:
+            h.ok(f"{frame.shape[1]}x{frame.shape[0]}")
+        h.count("frames")
+        stamp, fid = now.to_msg(), str(self.params["frame_id"])
+        self.image_pub.publish(image_msg(frame, stamp, fid))
+        self.info_pub.publish(camera_info_msg(self.intrinsics, stamp, fid))
+
+    def destroy_node(self) -> None:
+        self.backend.deactivate()
+        self.backend.close()
+        super().destroy_node()
 
 
 def main() -> int:
-    return not_built("Pi camera driver and its sim backend (sensing issue)")
+    return run_node(CameraNode)

@@ -1,7 +1,269 @@
-"""`rangefinder_node`: SF11 rangefinder node. Placeholder until the sensing issue delivers it."""
+"""`rangefinder_node` (namespace /launcher): the LightWare SF11/C laser rangefinder on the sensor head.
 
-from speer_common.node_main import not_built
+ROS interface (relative names; under /launcher they are /launcher/range, /launcher/rangefinder/...):
+- publishes `range` (sensor_msgs/Range, frame_id `frame_id` param, default "rangefinder"): one
+  message per valid reading at the device rate (20 Hz), stamped from the node clock when it is
+  parsed; `range` m, `min_range`/`max_range` m and `field_of_view` rad from the parameters (the
+  SF11/C's 0.2-120 m and 0.2 deg beam). Lost signal (130.00), out of range, NaN and corrupt lines
+  are never published: they are counted on /diagnostics.
+- `/diagnostics` (diagnostic_msgs/DiagnosticArray, 1 Hz): rate_hz, count/valid, count/bad_frames,
+  count/lost_signal, count/out_of_range, count/gaps, count/reconnects, last_error, errors by name.
+- service `~/measure` (speer_msgs/MeasureRange; /launcher/rangefinder/measure): optionally points
+  the head's beam along a launch-frame bearing (sim backend: the pan-tilt; sf11_serial has none and
+  refuses to point), then averages `samples` valid readings taken after the pointing and returns
+  mean_m, stddev_m (ddof 1), count, rejected, the bearing and the launch-frame point at mean_m.
+  Fails with a reason (timeout with counts, blocked short of expected_range_m, cannot point, busy).
+Parameters: backend (sim | sf11_serial), port, baud, polled, rate_hz, median_window (1 = off),
+min_range_m, max_range_m, field_of_view_rad, sensor_head_config, measure_samples,
+measure_timeout_s, blocked_tolerance_m, reconnect_initial_s, reconnect_max_s; sim: ray_cast_service,
+noise_m, seed, fault_dropout, fault_lost_signal, fault_garbage, fault_offset_m.
+Nothing moves at start: the head is pointed only by a `measure` request with point=true.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from rclpy.task import Future
+
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import BackendError, StartupError
+from speer_common.health import Level
+from speer_common.node_main import run_node
+from speer_common.params import ParamSpec, backend_spec, declare
+from speer_common.plan import InputError
+from speer_common.sensor_head import SensorHead, bearing, load_sensor_head
+from speer_launcher.drivers.sf11.backends import (
+    REGISTRY,
+    Backoff,
+    RangefinderBackend,
+    SF11Serial,
+    SimFaults,
+    SimRangefinder,
+)
+from speer_launcher.drivers.sf11.parser import Event, Reading
+from speer_launcher.sensing.ranging import Measurement, MeasureResult, MedianFilter, RangeHealth
+
+
+def _odd_window(v: Any) -> str | None:
+    return None if isinstance(v, int) and v >= 1 and v % 2 == 1 else f"median_window must be odd and >= 1, got {v}"
+
+
+SPECS = (
+    backend_spec(REGISTRY.names()),
+    ParamSpec("port", "/dev/serial0", "sf11_serial: serial device path (a stable /dev/serial/by-id link)",
+              read_only=True),
+    ParamSpec("baud", 115200, "sf11_serial: baud rate (115200; units before May 2018: 19200)", min_value=1200,
+              max_value=921600, read_only=True),
+    ParamSpec("polled", False, "sf11_serial: false = continuous output (as shipped), true = ask ?LD per reading",
+              read_only=True),
+    ParamSpec("rate_hz", 20.0, "device reading rate, Hz (SF11/C: 20)", min_value=0.5, max_value=100.0, read_only=True),
+    ParamSpec("median_window", 1, "median filter window over valid readings (odd; 1 = off)", min_value=1,
+              max_value=31, check=_odd_window),
+    ParamSpec("min_range_m", 0.2, "shortest valid range, m", min_value=0.0, max_value=10.0, read_only=True),
+    ParamSpec("max_range_m", 120.0, "longest valid range, m", min_value=1.0, max_value=200.0, read_only=True),
+    ParamSpec("field_of_view_rad", math.radians(0.2), "beam divergence, rad", min_value=0.0, max_value=0.5),
+    ParamSpec("frame_id", "rangefinder", "frame_id of published ranges"),
+    ParamSpec("sensor_head_config", "", "sensor head YAML; empty = <config dir>/sensor_head.yaml", read_only=True),
+    ParamSpec("measure_samples", 10, "valid readings a measure averages by default", min_value=1, max_value=1000),
+    ParamSpec("measure_timeout_s", 5.0, "measure gives up after this long by default, s", min_value=0.1,
+              max_value=120.0),
+    ParamSpec("blocked_tolerance_m", 1.0, "a mean this much short of expected_range_m is blocked, m",
+              min_value=0.01, max_value=50.0),
+    ParamSpec("reconnect_initial_s", 0.2, "first reconnect delay after the port is lost, s", min_value=0.01,
+              max_value=10.0, read_only=True),
+    ParamSpec("reconnect_max_s", 5.0, "longest reconnect delay (doubling backoff), s", min_value=0.1,
+              max_value=120.0, read_only=True),
+    ParamSpec("ray_cast_service", "/sim/ray_cast", "sim: the world's speer_msgs/RayCast service", read_only=True),
+    ParamSpec("noise_m", 0.1, "sim: 1-sigma range noise, m", min_value=0.0, max_value=5.0, read_only=True),
+    ParamSpec("seed", 0, "sim: noise seed", min_value=0, max_value=2**31 - 1, read_only=True),
+    ParamSpec("fault_dropout", 0.0, "sim: share of readings that never arrive", min_value=0.0, max_value=1.0),
+    ParamSpec("fault_lost_signal", 0.0, "sim: share reported as lost signal", min_value=0.0, max_value=1.0),
+    ParamSpec("fault_garbage", 0.0, "sim: share arriving corrupt", min_value=0.0, max_value=1.0),
+    ParamSpec("fault_offset_m", 0.0, "sim: offset added to every range, m", min_value=-10.0, max_value=10.0),
+)
+
+POLL_HZ = 100.0  # the timer reads the port this often (the device sends at rate_hz)
+
+
+class RangefinderNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("rangefinder", **kwargs)
+        from sensor_msgs.msg import Range
+        from speer_msgs.srv import MeasureRange, RayCast
+
+        self._Range, self._RayCast = Range, RayCast
+        self.params = p = declare(self, SPECS)
+        try:
+            self.head: SensorHead = load_sensor_head(str(p["sensor_head_config"]) or None)
+        except InputError as exc:
+            raise StartupError(f"sensor_head_config: {exc}") from None
+        self.diagnostics = DiagnosticsPublisher(self, "rangefinder", f"sf11 ({p['backend']})")
+        self.health = RangeHealth(period_s=1.0 / float(p["rate_hz"]))
+        self.filter = MedianFilter(int(p["median_window"]))
+        self._ray_client: Any = None
+        self.backend: RangefinderBackend = self._make_backend(str(p["backend"]))
+        self.pub = self.create_publisher(Range, "range", 10)
+        # its own group: the awaiting measure must not hold the default group the poll timer is in
+        self.create_service(MeasureRange, "~/measure", self.on_measure, callback_group=MutuallyExclusiveCallbackGroup())
+        self.measurement: Measurement | None = None
+        self._measure_done: Future | None = None
+        self._settle = 0
+        self.last_range_m = math.nan
+        self.configured = False
+        self.try_configure()
+        self.timer = self.create_timer(1.0 / POLL_HZ, self.on_poll)
+
+    def _make_backend(self, name: str) -> RangefinderBackend:
+        p = self.params
+        if name == "sf11_serial":
+            backoff = Backoff(float(p["reconnect_initial_s"]), float(p["reconnect_max_s"]))
+            return SF11Serial(str(p["port"]), int(p["baud"]), bool(p["polled"]), 1.0 / float(p["rate_hz"]),
+                              min_range_m=float(p["min_range_m"]), max_range_m=float(p["max_range_m"]), backoff=backoff)
+        self._ray_client = self.create_client(self._RayCast, str(p["ray_cast_service"]))
+        faults = SimFaults(float(p["fault_dropout"]), float(p["fault_lost_signal"]), float(p["fault_garbage"]),
+                           float(p["fault_offset_m"]))
+        return SimRangefinder(self.head, self._cast, float(p["rate_hz"]), float(p["noise_m"]), int(p["seed"]), faults,
+                              float(p["min_range_m"]), float(p["max_range_m"]))
+
+    def _cast(self, origin: np.ndarray, direction: np.ndarray, deliver: Any) -> bool:
+        """Ask the world for the truth along the beam; False when the world is not there."""
+        if self._ray_client is None or not self._ray_client.service_is_ready():
+            return False
+        req = self._RayCast.Request(frame_id="launcher", max_range_m=float(self.params["max_range_m"]) + 10.0)
+        req.origin.x, req.origin.y, req.origin.z = (float(v) for v in origin)
+        req.direction.x, req.direction.y, req.direction.z = (float(v) for v in direction)
+        fut = self._ray_client.call_async(req)
+        fut.add_done_callback(lambda f: deliver(f.result().range_m if f.result() and f.result().hit else None))
+        return True
+
+    def try_configure(self) -> None:
+        try:
+            self.backend.configure()
+            self.backend.activate()
+            self.configured = True
+            self.diagnostics.health.ok("configured")
+        except BackendError as exc:  # the port is not there yet: poll() keeps retrying with backoff
+            self.diagnostics.health.error(type(exc).__name__, str(exc))
+            if isinstance(self.backend, SF11Serial):
+                self.backend.backoff.failed(self._now())
+            self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # --- timer ----------------------------------------------------------------------------------
+    def on_poll(self) -> None:
+        """Read what arrived, publish valid readings, update health, advance a measurement."""
+        now = self._now()
+        if int(self.params["median_window"]) != self.filter.window:  # set at run time: a fresh window
+            self.filter = MedianFilter(int(self.params["median_window"]))
+        try:
+            events = self.backend.poll(now)
+        except BackendError as exc:
+            events = []
+            self.filter.reset()
+            self.diagnostics.health.error(type(exc).__name__, str(exc))
+            self.get_logger().warning(str(exc), throttle_duration_sec=5.0)
+        for ev in events:
+            self.on_range_event(ev, now)
+        if not events:
+            self.health.update(now)
+        self._update_diagnostics(now)
+        if self.measurement is not None and self._measure_done is not None:
+            res = self.measurement.result(now)
+            if res is not None:
+                self._measure_done.set_result(res)
+                self.measurement, self._measure_done = None, None
+
+    def on_range_event(self, ev: Event, now_s: float) -> None:
+        self.health.update(now_s, ev)
+        value: float | None = None
+        if isinstance(ev, Reading):
+            value = self.filter.push(ev.range_m)
+            if value is not None and math.isfinite(value):
+                self.publish(value)
+        if self.measurement is not None:
+            if self._settle > 0:  # the first reading after pointing may straddle the move
+                self._settle -= 1
+                return
+            self.measurement.add(ev, value)
+
+    def publish(self, range_m: float) -> None:
+        p = self.params
+        msg = self._Range()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = str(p["frame_id"])
+        msg.radiation_type = self._Range.INFRARED
+        msg.field_of_view = float(p["field_of_view_rad"])
+        msg.min_range, msg.max_range = float(p["min_range_m"]), float(p["max_range_m"])
+        msg.range = float(range_m)
+        self.last_range_m = range_m
+        self.pub.publish(msg)
+
+    def _update_diagnostics(self, now_s: float) -> None:
+        h, d = self.health, self.diagnostics.health
+        for k in ("valid", "bad_frames", "lost_signal", "out_of_range", "gaps"):
+            d.counters[k] = getattr(h, k)
+        if isinstance(self.backend, SF11Serial):
+            d.counters["reconnects"] = self.backend.reconnects
+            d.counters["disconnects"] = self.backend.disconnects
+        if isinstance(self.backend, SimRangefinder):
+            d.counters["world_unavailable"] = self.backend.no_world
+        rate = h.rate_hz(now_s)
+        d.set_value("rate_hz", f"{rate:.1f}")
+        d.set_value("last_range_m", f"{self.last_range_m:.2f}")
+        if rate > 0.5 * float(self.params["rate_hz"]):
+            d.ok(f"{rate:.1f} Hz")
+        elif d.level == Level.OK:
+            d.warn("no valid readings" if rate == 0.0 else f"low rate {rate:.1f} Hz")
+
+    # --- measure service ------------------------------------------------------------------------
+    async def on_measure(self, request: Any, response: Any) -> Any:
+        p = self.params
+        if self.measurement is not None:
+            response.success, response.message = False, "busy: a measurement is running"
+            return response
+        pan, tilt = getattr(self.backend, "pan_rad", self.head.survey_pan_rad), getattr(
+            self.backend, "tilt_rad", self.head.survey_tilt_rad
+        )
+        if request.point:
+            try:
+                if not (math.isfinite(request.azimuth_rad) and math.isfinite(request.elevation_rad)):
+                    raise InputError(f"bearing ({request.azimuth_rad}, {request.elevation_rad}) is not finite")
+                pan, tilt = self.head.pointing_for(request.azimuth_rad, request.elevation_rad)
+                self.backend.point(pan, tilt)
+            except (InputError, BackendError) as exc:
+                response.success, response.message = False, f"cannot point: {exc}"
+                return response
+            self._settle = 1
+        n = int(request.samples) or int(p["measure_samples"])
+        timeout = float(request.timeout_s) if request.timeout_s > 0 else float(p["measure_timeout_s"])
+        expected = float(request.expected_range_m) if math.isfinite(request.expected_range_m) else 0.0
+        self.measurement = Measurement(n, self._now() + timeout, expected, float(p["blocked_tolerance_m"]))
+        self._measure_done = Future()
+        res: MeasureResult = await self._measure_done
+        az, el = bearing(self.head.rangefinder_direction(pan, tilt))
+        response.success, response.message = res.success, res.message
+        response.mean_m, response.stddev_m = float(res.mean_m), float(res.stddev_m)
+        response.count, response.rejected = int(res.count), int(res.rejected)
+        response.azimuth_rad, response.elevation_rad = az, el
+        if math.isfinite(res.mean_m):
+            pt = self.head.point_from_range(res.mean_m, pan, tilt)
+            response.point.x, response.point.y, response.point.z = (float(v) for v in pt)
+        if not res.success:
+            self.diagnostics.health.warn(f"measure: {res.message}")
+        return response
+
+    def destroy_node(self) -> None:
+        self.backend.deactivate()
+        self.backend.close()
+        super().destroy_node()
 
 
 def main() -> int:
-    return not_built("LightWare SF11 rangefinder driver and its sim backend (sensing issue)")
+    return run_node(RangefinderNode)

@@ -1,7 +1,285 @@
-"""`site_selector_node`: site selector. Placeholder until the sensing issue delivers it."""
+"""`site_selector_node` (namespace /launcher): picks the landing site the camera shows and the
+rangefinder can measure.
 
-from speer_common.node_main import not_built
+ROS interface (relative names; under /launcher):
+- subscribes `camera/image_raw` (sensor_msgs/Image: mono8, bgr8, rgb8 or mono16) and
+  `camera/camera_info` (sensor_msgs/CameraInfo; k gives the intrinsics), keeps the latest of each.
+- service `~/select_site` (speer_msgs/SelectSite; /launcher/site_selector/select_site): ranks the
+  candidates of the latest image (speer_launcher/sensing/site_selection.py: free of boulders and
+  steep slopes over the bot's footprint plus margin, lit, away from the walls, in the rangefinder's
+  line of sight, inside the solver's envelope), skipping exclude_site_ids (sites this node chose
+  before), exclude_positions and, with use_hint, anything farther than hint_radius_m from the hint.
+  With measure_range (default), each ranked site in turn is measured through
+  `rangefinder/measure` (speer_msgs/MeasureRange, the beam pointed at the site, expected range
+  from the pit prior): a beam stopping short is "out of sight (measured)" and the next site is
+  tried; the answered site has range_measured = true and its position from the measured range.
+  Response: success, message (the reasons with their candidate counts when nothing qualifies),
+  site, reject_reasons/reject_counts.
+- publishes `landing_site` (speer_msgs/LandingSite, frame "launcher", latched) on success only, and
+  `site_overlay` (sensor_msgs/Image bgr8: candidates coloured by reason, green accepted, the choice
+  circled) after every selection.
+- `/diagnostics`: selections, failures by reason, last_error.
+Parameters: sensor_head_config, scenario (the pit prior and the solver's motor/gravity; empty: the
+lip_distance_m/far_wall_distance_m/pit_width_m/floor_depth_m parameters), check_reachable,
+measure_range, rangefinder_service, measure_samples, measure_timeout_s, footprint_radius_m,
+margin_m, wall_margin_m, exclusion_radius_m, hint_radius_m, shadow_level, edge_level,
+slope_tolerance, rough_level, grid_step_px, max_sites.
+Bad input (no image yet, black or saturated image, zero focal length, a site out of sight, no
+acceptable site) is answered success=false with the reason; nothing is published as valid.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from typing import Any
+
+import numpy as np
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import StartupError
+from speer_common.node_main import run_node
+from speer_common.params import ParamSpec, declare
+from speer_common.plan import InputError, PitGeometry
+from speer_common.sensor_head import SensorHead, load_sensor_head
+from speer_launcher.nodes.camera_node import image_msg
+from speer_launcher.sensing.camera_model import Intrinsics
+from speer_launcher.sensing.site_context import prior_from_scenario, solver_reachability
+from speer_launcher.sensing.site_selection import Candidate, PitPrior, SelectionConfig, overlay, select
+
+FRAME_ID = "launcher"
+
+SPECS = (
+    ParamSpec("sensor_head_config", "", "sensor head YAML; empty = <config dir>/sensor_head.yaml", read_only=True),
+    ParamSpec("scenario", "test_pit_40m", "scenario YAML (name or path): pit prior, motor, gravity; empty: params",
+              read_only=True),
+    ParamSpec("lip_distance_m", 1.2, "pit prior without a scenario: lip, m", min_value=0.1, max_value=500.0,
+              read_only=True),
+    ParamSpec("far_wall_distance_m", 41.2, "pit prior: far wall, m", min_value=0.2, max_value=2000.0, read_only=True),
+    ParamSpec("pit_width_m", 40.0, "pit prior: width across, m", min_value=0.5, max_value=2000.0, read_only=True),
+    ParamSpec("floor_depth_m", 40.0, "pit prior: floor below the tube exit, m", min_value=0.1, max_value=2000.0,
+              read_only=True),
+    ParamSpec("check_reachable", True, "ask the solver whether each ranked site can be planned"),
+    ParamSpec("measure_range", True, "measure each ranked site with the rangefinder before answering"),
+    ParamSpec("rangefinder_service", "rangefinder/measure", "speer_msgs/MeasureRange service", read_only=True),
+    ParamSpec("measure_samples", 10, "readings per site measurement", min_value=1, max_value=1000),
+    ParamSpec("measure_timeout_s", 5.0, "measurement timeout, s", min_value=0.1, max_value=120.0),
+    ParamSpec("footprint_radius_m", 0.04, "bot radius, m", min_value=0.0, max_value=2.0),
+    ParamSpec("margin_m", 0.5, "clear ground around the bot, m", min_value=0.0, max_value=10.0),
+    ParamSpec("wall_margin_m", 2.0, "keep this far from the walls, m", min_value=0.0, max_value=50.0),
+    ParamSpec("exclusion_radius_m", 3.0, "default distance from excluded sites, m", min_value=0.0, max_value=100.0),
+    ParamSpec("hint_radius_m", 5.0, "with use_hint: search within this of the hint, m", min_value=0.1,
+              max_value=500.0),
+    ParamSpec("shadow_level", 0.35, "shadow below this share of the lit-floor level", min_value=0.0, max_value=1.0),
+    ParamSpec("edge_level", 0.30, "boulder edge: gradient per px above this share of the lit level", min_value=0.01,
+              max_value=5.0),
+    ParamSpec("slope_tolerance", 0.25, "mean level off the lit floor by more than this share: steep",
+              min_value=0.01, max_value=1.0),
+    ParamSpec("rough_level", 0.18, "relative intensity spread above this: rough", min_value=0.01, max_value=5.0),
+    ParamSpec("grid_step_px", 0, "candidate spacing, px (0: about the footprint at the typical range)", min_value=0,
+              max_value=200),
+    ParamSpec("max_sites", 5, "ranked sites kept per selection", min_value=1, max_value=50),
+)
+
+_REASON_TEXT = "out of sight (measured)"
+
+
+def image_from_msg(msg: Any) -> np.ndarray:
+    """sensor_msgs/Image -> ndarray; InputError for encodings or sizes that do not add up."""
+    enc = msg.encoding.lower()
+    channels, dtype = {"mono8": (1, np.uint8), "bgr8": (3, np.uint8), "rgb8": (3, np.uint8),
+                       "mono16": (1, np.uint16)}.get(enc, (0, np.uint8))
+    if channels == 0:
+        raise InputError(f"image encoding {msg.encoding!r} not supported (mono8, bgr8, rgb8, mono16)")
+    item = np.dtype(dtype).itemsize
+    need = msg.height * msg.width * channels * item
+    row_bytes = msg.width * channels * item
+    if msg.height == 0 or msg.width == 0 or msg.step < row_bytes or len(msg.data) < msg.step * msg.height:
+        raise InputError(f"image {msg.width}x{msg.height} {enc}: step {msg.step}, {len(msg.data)} bytes (need {need})")
+    rows = np.frombuffer(bytes(msg.data), dtype=np.uint8)[: msg.step * msg.height].reshape(msg.height, msg.step)
+    rows = rows[:, :row_bytes]
+    a = np.ascontiguousarray(rows).view(dtype).reshape(msg.height, msg.width, channels)
+    if enc == "rgb8":
+        a = a[:, :, ::-1]
+    return a[:, :, 0] if channels == 1 else a
+
+
+class SiteSelectorNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("site_selector", **kwargs)
+        from sensor_msgs.msg import CameraInfo, Image
+        from speer_msgs.msg import LandingSite
+        from speer_msgs.srv import MeasureRange, SelectSite
+
+        self._LandingSite, self._MeasureRange = LandingSite, MeasureRange
+        self.params = p = declare(self, SPECS)
+        try:
+            self.head: SensorHead = load_sensor_head(str(p["sensor_head_config"]) or None)
+            if p["scenario"]:
+                self.prior, geometry, gravity, motor = prior_from_scenario(str(p["scenario"]))
+            else:
+                self.prior = PitPrior(float(p["lip_distance_m"]), float(p["far_wall_distance_m"]),
+                                      float(p["pit_width_m"]), float(p["floor_depth_m"]))
+                geometry = PitGeometry(self.prior.lip_distance_m, self.prior.floor_depth_m,
+                                       self.prior.far_wall_distance_m)
+                gravity, motor = 1.62, "D12"
+            self.reachable = solver_reachability(geometry, motor, gravity)
+        except InputError as exc:
+            raise StartupError(str(exc)) from None
+        self.diagnostics = DiagnosticsPublisher(self, "site_selector", "site_selector")
+        self.image: np.ndarray | None = None
+        self.image_stamp: Any = None
+        self.intrinsics: Intrinsics | None = None
+        self.info_error = "no camera_info received"
+        self.sites: dict[int, np.ndarray] = {}
+        self.next_site_id = 1
+        self.failures: Counter[str] = Counter()
+        self.create_subscription(Image, "camera/image_raw", self.on_image, 2)
+        self.create_subscription(CameraInfo, "camera/camera_info", self.on_camera_info, 2)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.site_pub = self.create_publisher(LandingSite, "landing_site", latched)
+        self.overlay_pub = self.create_publisher(Image, "site_overlay", 2)
+        # the service awaits the rangefinder: it sits in its own group so that the client's answers
+        # and the image subscriptions (default group) keep being served meanwhile
+        self.measure_client = self.create_client(MeasureRange, str(p["rangefinder_service"]))
+        self.create_service(SelectSite, "~/select_site", self.on_select_site,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+
+    def on_image(self, msg: Any) -> None:
+        try:
+            self.image = image_from_msg(msg)
+            self.image_stamp = msg.header.stamp
+        except InputError as exc:
+            self.image = None
+            self.diagnostics.health.error(type(exc).__name__, str(exc))
+
+    def on_camera_info(self, msg: Any) -> None:
+        k = list(msg.k)
+        try:
+            self.intrinsics = Intrinsics(int(msg.width), int(msg.height), k[0], k[4], k[2], k[5])
+            self.info_error = ""
+        except InputError as exc:
+            self.intrinsics, self.info_error = None, str(exc)
+            self.diagnostics.health.error(type(exc).__name__, str(exc))
+
+    def config(self) -> SelectionConfig:
+        p = self.params
+        return SelectionConfig(
+            footprint_radius_m=float(p["footprint_radius_m"]), margin_m=float(p["margin_m"]),
+            grid_step_px=int(p["grid_step_px"]), shadow_level=float(p["shadow_level"]),
+            edge_level=float(p["edge_level"]), slope_tolerance=float(p["slope_tolerance"]),
+            rough_level=float(p["rough_level"]), wall_margin_m=float(p["wall_margin_m"]),
+            exclusion_radius_m=float(p["exclusion_radius_m"]), max_sites=int(p["max_sites"]),
+            hint_radius_m=float(p["hint_radius_m"]),
+        )
+
+    def _fail(self, response: Any, reason: str, counts: Counter[str] | None = None) -> Any:
+        response.success, response.message = False, reason
+        if counts:
+            response.reject_reasons = [k for k, _ in counts.most_common()]
+            response.reject_counts = [int(v) for _, v in counts.most_common()]
+        self.failures[reason.split(":")[0]] += 1
+        self.diagnostics.health.warn(f"select_site: {reason}")
+        self.diagnostics.health.count("failed_selections")
+        return response
+
+    async def on_select_site(self, request: Any, response: Any) -> Any:
+        if self.image is None:
+            return self._fail(response, "no image received yet")
+        if self.intrinsics is None:
+            return self._fail(response, f"no usable camera_info: {self.info_error}")
+        cfg = self.config()
+        if request.exclusion_radius_m > 0 and math.isfinite(request.exclusion_radius_m):
+            from dataclasses import replace
+
+            cfg = replace(cfg, exclusion_radius_m=float(request.exclusion_radius_m))
+        exclude = [self.sites[i] for i in request.exclude_site_ids if i in self.sites]
+        exclude += [np.array([q.x, q.y, q.z]) for q in request.exclude_positions]
+        unknown = [i for i in request.exclude_site_ids if i not in self.sites]
+        hint = [request.hint.x, request.hint.y, request.hint.z] if request.use_hint else None
+        try:
+            sel = select(self.image, self.intrinsics, self.head, self.prior, cfg, exclude,
+                         self.reachable if self.params["check_reachable"] else None, hint_m=hint)
+        except InputError as exc:
+            return self._fail(response, f"bad input: {exc}")
+        counts = Counter(sel.reject_counts)
+        chosen: Candidate | None = None
+        measured: Any = None
+        if sel.ok and self.params["measure_range"]:
+            for c in sel.sites:
+                res, why = await self._measure(c)
+                if res is None:
+                    sel.reason = why
+                    break
+                if res.success:
+                    chosen, measured = c, res
+                    break
+                counts[_REASON_TEXT] += 1
+                sel.grid_reason = [_REASON_TEXT if (u, v) == (c.u, c.v) else r
+                                   for (u, v), r in zip(sel.grid_uv, sel.grid_reason, strict=True)]
+                self.get_logger().info(f"site at pixel ({c.u:.0f}, {c.v:.0f}): {res.message}")
+            else:
+                sel.reason = "no acceptable site: every ranked site failed its measurement (" + ", ".join(
+                    f"{k} {v}" for k, v in counts.most_common()) + ")"
+        elif sel.ok:
+            chosen = sel.sites[0]
+        sel.sites = [chosen] if chosen is not None else []
+        sel.ok = chosen is not None
+        self.overlay_pub.publish(image_msg(overlay(self.image, sel), self.get_clock().now().to_msg(), "camera_optical"))
+        if chosen is None:
+            return self._fail(response, sel.reason if sel.reason != "ok" else "no acceptable site", counts)
+        site = self._site_msg(chosen, measured)
+        self.sites[site.site_id] = np.array([site.position.x, site.position.y, site.position.z])
+        self.site_pub.publish(site)
+        response.success, response.site = True, site
+        response.message = "ok" + (f" (unknown exclude_site_ids ignored: {unknown})" if unknown else "")
+        response.reject_reasons = [k for k, _ in counts.most_common()]
+        response.reject_counts = [int(v) for _, v in counts.most_common()]
+        self.diagnostics.health.count("selections")
+        self.diagnostics.health.ok(f"site {site.site_id} score {site.score:.2f}")
+        return response
+
+    async def _measure(self, c: Candidate) -> tuple[Any, str]:
+        """(MeasureRange response, "") or (None, why the rangefinder could not answer)."""
+        if not self.measure_client.service_is_ready():
+            return None, f"rangefinder unavailable ({self.params['rangefinder_service']} not ready)"
+        req = self._MeasureRange.Request(
+            samples=int(self.params["measure_samples"]), timeout_s=float(self.params["measure_timeout_s"]),
+            point=True, azimuth_rad=c.azimuth_rad, elevation_rad=c.elevation_rad, expected_range_m=c.range_m)
+        res = await self.measure_client.call_async(req)
+        if res is None:
+            return None, "rangefinder gave no answer"
+        if not res.success and "blocked" not in res.message:
+            return None, f"rangefinder: {res.message}"
+        return res, ""
+
+    def _site_msg(self, c: Candidate, measured: Any) -> Any:
+        s = self._LandingSite()
+        s.header.stamp = self.get_clock().now().to_msg()
+        s.header.frame_id = FRAME_ID
+        s.site_id = self.next_site_id
+        self.next_site_id += 1
+        s.pixel_u, s.pixel_v, s.score = c.u, c.v, c.score
+        s.slope_rad = c.slope_rad
+        s.roughness_m = math.nan  # a monocular image gives no height spread in metres (see site_selection)
+        sigma = self.head.pointing_sigma_rad
+        if measured is not None:
+            s.range_measured = True
+            s.range_m, s.range_stddev_m = float(measured.mean_m), float(measured.stddev_m)
+            s.azimuth_rad, s.elevation_rad = float(measured.azimuth_rad), float(measured.elevation_rad)
+            s.position = measured.point
+        else:
+            s.range_measured = False
+            s.range_m, s.range_stddev_m = c.range_m, math.nan
+            s.azimuth_rad, s.elevation_rad = c.azimuth_rad, c.elevation_rad
+            s.position.x, s.position.y, s.position.z = (float(v) for v in c.point_m)
+        s.elevation_stddev_rad = sigma
+        return s
 
 
 def main() -> int:
-    return not_built("landing-site selection from image and range (sensing issue)")
+    return run_node(SiteSelectorNode)

@@ -1,0 +1,1 @@
+"""Camera backends: sim renderer, V4L2."""

@@ -1,0 +1,1 @@
+"""Sensing cores (pure): rangefinder averaging, camera model, landing-site selection."""
