@@ -1,1 +1,1 @@
-"""Device drivers of the launcher, one folder per device (PX4 style): parser, backends."""
+"""Device drivers, one folder per device (PX4 style): byte protocol, backends, their fixtures."""
