@@ -95,6 +95,21 @@ def test_pixel_bearing_and_range_agree_with_the_ray_cast() -> None:
         np.testing.assert_allclose(head.camera_origin() + t * ray, c.point_m, atol=1e-6)
 
 
+def test_a_large_frame_is_worked_on_reduced_and_answered_in_its_own_pixels() -> None:
+    """An image wider than work_width_px is area-averaged first (the 1280 x 960 benchmark path);
+    the site comes back in the caller's pixels and is still boulder-free and lit."""
+    sc = make_scene(small_pit_spec(6), HEAD, 128, 96, 6)
+    sel = select(sc.image, _k(sc), HEAD, _prior(6), SelectionConfig(work_width_px=64))
+    assert sel.ok, sel.reason
+    c = sel.sites[0]
+    assert 0 <= c.u < 128 and 0 <= c.v < 96 and sel.grid_uv[:, 0].max() < 128
+    ray = HEAD.pixel_rays(np.array(c.u), np.array(c.v), *(_k(sc).fx, _k(sc).fy, _k(sc).cx, _k(sc).cy))
+    t = (c.point_m[2] - HEAD.camera_origin()[2]) / ray[2]
+    np.testing.assert_allclose(HEAD.camera_origin() + t * ray, c.point_m, atol=1e-6)  # the same pixel, full size
+    x, y = float(c.point_m[0]), float(c.point_m[1])
+    assert sc.lit(x, y) and sc.boulder_clearance_m(x, y) > FOOTPRINT_M
+
+
 def test_reachability_and_exclusions_steer_the_choice() -> None:
     sc = make_scene(small_pit_spec(4), HEAD, W, H, 4)
     prior = _prior(4)
@@ -111,7 +126,7 @@ def test_reachability_and_exclusions_steer_the_choice() -> None:
 
 
 def test_the_solver_envelope_check_on_the_40m_pit() -> None:
-    prior, geometry, g, motor = prior_from_scenario("test_pit_40m")
+    _prior40, geometry, g, motor = prior_from_scenario("test_pit_40m")
     reach = solver_reachability(geometry, motor, g)
     assert reach(np.array([20.0, 0.0, -40.0])) is None
     assert reach(np.array([20.0, 0.0, -120.0])) is not None  # beyond a D12: the solver's reason
@@ -132,7 +147,7 @@ def test_bad_images_are_refused_with_a_reason(image: np.ndarray, reason: str) ->
 
 def test_no_acceptable_site_gives_the_reason_counts() -> None:
     """A floor strewn with hazard (a checkerboard of shadows): nothing qualifies, counts say why."""
-    img = (np.indices((H, W)).sum(axis=0) % 2 * 200 + 20).astype(np.uint8)
+    img = ((np.indices((H, W)) // 3).sum(axis=0) % 2 * 200 + 20).astype(np.uint8)
     sel = select(img, imx219(W, H), HEAD, _prior(0))
     assert not sel.ok and sel.reason.startswith("no acceptable site:")
     assert sel.reject_counts["shadow"] > 0 and "shadow" in sel.reason

@@ -88,7 +88,8 @@ class SelectionConfig:
     exclusion_radius_m: float = 3.0
     black_level: float = 0.03  # mean image level below this: a black image
     saturated_share: float = 0.5  # share of pixels at full scale above this: a saturated image
-    max_sites: int = 5  # reachable sites returned, best first
+    max_sites: int = 3  # reachable sites returned, best first
+    work_width_px: int = 640  # wider images are reduced (area average) to this width or less first
     max_reach_checks: int = 40  # solver calls per selection at most (the rest: "unreachable" unchecked)
     hint_radius_m: float = 5.0  # with a hint, candidates within this of it only
 
@@ -164,9 +165,18 @@ def select(
     reachable(point) returns None if the solver can plan it, else its reason. hint_m: search only
     within cfg.hint_radius_m of this launch-frame point."""
     cfg = cfg or SelectionConfig()
-    g = to_gray(image)
-    if g.shape != (k.height, k.width):
-        raise InputError(f"image is {g.shape[1]} x {g.shape[0]} px but the camera info says {k.width} x {k.height}")
+    a = np.asarray(image)
+    if a.shape[:2] != (k.height, k.width):
+        raise InputError(f"image is {a.shape[1] if a.ndim > 1 else 0} x {a.shape[0]} px but the camera info says "
+                         f"{k.width} x {k.height}")
+    factor = max(1, math.ceil(k.width / max(cfg.work_width_px, 16)))
+    if factor > 1 and a.dtype in (np.uint8, np.uint16):  # area-average in the camera's own type (cheap)
+        a = cv2.resize(a, (k.width // factor, k.height // factor), interpolation=cv2.INTER_AREA)
+    g = to_gray(a)
+    if factor > 1:  # the footprint spans many pixels at full size: work on an area-averaged image
+        if g.shape != (k.height // factor, k.width // factor):
+            g = cv2.resize(g, (k.width // factor, k.height // factor), interpolation=cv2.INTER_AREA)
+        k = k.scaled(k.width // factor, k.height // factor)
     counts: Counter[str] = Counter()
     mean_level = float(g.mean())
     if mean_level < cfg.black_level:
@@ -174,14 +184,15 @@ def select(
     sat = float(np.mean(g >= 0.98))
     if sat > cfg.saturated_share:
         return Selection(False, f"saturated image ({100 * sat:.0f} % of pixels at full scale)", [], counts)
-    bright = g[g > 0.08]
-    if bright.size < 0.005 * g.size:
+    sample = g[::2, ::2]
+    bright = sample[sample > 0.08]
+    if bright.size < 0.005 * sample.size:
         return Selection(False, "no lit ground in the image", [], counts)
     ref = float(np.percentile(bright, 60))
 
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    edge = ((gx * gx + gy * gy) > (cfg.edge_level * ref) ** 2).astype(np.uint8)
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+    edge = (cv2.magnitude(gx, gy) > cfg.edge_level * ref).astype(np.uint8)
     shadow = (g < cfg.shadow_level * ref).astype(np.uint8)
     saturated = (g >= 0.98).astype(np.uint8)
     i_shadow = cv2.integral(shadow | saturated, sdepth=cv2.CV_64F)
@@ -199,7 +210,7 @@ def select(
     vs = np.arange(step // 2, k.height, step, dtype=float)
     uu, vv = (a.ravel() for a in np.meshgrid(us, vs))
     n = uu.size
-    reason = np.full(n, "", dtype=object)
+    reason = np.full(n, "", dtype="<U24")
     d = head.pixel_rays(uu, vv, k.fx, k.fy, k.cx, k.cy, pan_rad, tilt_rad)
     down = d[:, 2] < -1e-3
     reason[~down] = "not floor"
@@ -263,7 +274,7 @@ def select(
     var = np.maximum(_box_sum(i_sq, *b1) / np.maximum(area, 1.0) - mean * mean, 0.0)
     rel_std = np.sqrt(var) / np.maximum(mean, 1e-6)
     ratio = mean / ref
-    sub = np.full(idx.size, "", dtype=object)
+    sub = np.full(idx.size, "", dtype="<U24")
     sub[~full] = "not floor"
     sub[(sub == "") & (n_shadow > 0)] = "shadow"
     sub[(sub == "") & (n_edge > 0)] = "boulder"
@@ -281,10 +292,11 @@ def select(
         + 0.25 * np.clip(1.0 - rel_std / cfg.rough_level, 0.0, 1.0)
         + 0.15 * np.clip(wall_dist[idx] / (3.0 * cfg.wall_margin_m), 0.0, 1.0)
     )
-    order = [int(i) for i in np.argsort(-score) if keep[i]]
+    order = np.argsort(-score)
+    order = order[keep[order]]
     sites: list[Candidate] = []
     checks = 0
-    for j in order:
+    for j in (int(o) for o in order):
         i = int(idx[j])
         if reachable is not None:
             checks += 1
@@ -298,12 +310,18 @@ def select(
                                float(score[j]), slope, float(rel_std[j])))
         if len(sites) >= cfg.max_sites:
             break
-    counts.update(str(r) for r in reason if r)
+    names, n_each = np.unique(reason[reason != ""], return_counts=True)
+    counts.update({str(r): int(c) for r, c in zip(names, n_each, strict=True)})
+    if factor > 1:  # back to the caller's pixels (centre of the averaged block)
+        for c in sites:
+            c.u, c.v = (c.u + 0.5) * factor - 0.5, (c.v + 0.5) * factor - 0.5
+        uu, vv = (uu + 0.5) * factor - 0.5, (vv + 0.5) * factor - 0.5
     grid = np.stack([uu, vv], axis=1)
+    reasons = reason.tolist()
     if not sites:
         return Selection(False, "no acceptable site: " + ", ".join(
-            f"{r} {c}" for r, c in sorted(counts.items(), key=lambda kv: -kv[1])), [], counts, grid, list(reason))
-    return Selection(True, "ok", sites, counts, grid, list(reason))
+            f"{r} {c}" for r, c in sorted(counts.items(), key=lambda kv: -kv[1])), [], counts, grid, reasons)
+    return Selection(True, "ok", sites, counts, grid, reasons)
 
 
 _COLOURS = {"": (0, 200, 0), "shadow": (255, 120, 0), "boulder": (0, 0, 255), "slope": (0, 200, 255),
