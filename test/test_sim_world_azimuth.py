@@ -20,8 +20,11 @@ def test_the_world_honours_the_rovers_azimuth_command() -> None:
     w.set_azimuth(math.radians(10.0))
     w.set_elevation(math.radians(45.0))
     w.set_preload(0.05)
-    w.release(0.0)
-    b = w.bot(w.release_t + 1.0)  # type: ignore[operator]
+    w.release(0.1)
+    assert w.release_t is not None
+    w.advance(w.release_t + 1.0)
+    b = w.bot()
+    assert b.phase == "flying"
     assert math.atan2(b.v[1], b.v[0]) == pytest.approx(math.radians(10.0), abs=1e-9)
     with pytest.raises(ActuatorEventError, match="does not turn"):
         w.set_azimuth(0.0)
