@@ -455,10 +455,7 @@ class CampaignResult:
 
 def _nominal_plan(sc: scenario.Scenario, angle: float | None, lp: LauncherParams, solver: SolverConfig | None,
                   bot: BotParams | None) -> LaunchSolution | None:
-    x, _y, z = sc.target_point()
-    o = sc.launcher_pose.rangefinder_offset_m
-    ranges = np.array([math.dist((x, z), (o[0], o[2]))])
-    elevs = np.array([math.atan2(z - o[2], x - o[0])])
+    ranges, elevs = montecarlo.measure(sc, montecarlo.Draws.none(1))  # from the sensor head, noise-free
     p = montecarlo.plan_all(sc, ranges, elevs, "finite", angle, 1, lp, solver, bot)[0]
     return p if p is not None and p.feasible else None
 
