@@ -44,10 +44,13 @@ def nominal() -> tuple[scenario.Scenario, list]:  # type: ignore[type-arg]
 
 def _bench_calibrated(sc: scenario.Scenario, lp: LauncherParams, theta: float) -> LauncherParams:
     """The solver's eta as the design calibrates it: its energy balance fit to bench strokes of the
-    true launcher at the compressions this pit needs (5.7-6.0 cm; the simulated spring's friction
-    and drag make its efficiency depend on compression, spring_launch.py, so a fit over the whole
-    3-8 cm range is 0.2 % off in speed here)."""
-    xs = np.linspace(0.057, 0.060, 4)
+    true launcher at the compressions this pit needs (+-1.5 mm around the nominal plan's; the
+    simulated spring's friction and drag make its efficiency depend on compression,
+    spring_launch.py, so a fit over the whole 3-8 cm range is 0.2 % off in speed here)."""
+    r, el = mc.measure(sc, _quiet(1))
+    nominal = mc.plan_all(sc, r, el, "finite", theta, 1, launcher=lp)[0]
+    assert nominal is not None and nominal.feasible
+    xs = np.linspace(nominal.spring_compression_m - 0.0015, nominal.spring_compression_m + 0.0015, 4)
     tr = sc.truth
     v = launch(tr.spring(), xs, theta, tr.bot.mass_kg, sc.gravity_mps2).speed_mps
     eta = spring.fit_spring_efficiency(xs, v, theta, sc.gravity_mps2, mc.bot_params(), lp)
@@ -56,14 +59,14 @@ def _bench_calibrated(sc: scenario.Scenario, lp: LauncherParams, theta: float) -
 
 def test_noiseless_plan_lands_softly(nominal) -> None:  # type: ignore[no-untyped-def]
     """Solver eta = the launcher file's 0.92, uncalibrated: the simulated spring's mean efficiency
-    over the 3-8 cm bench (spring_launch.py), while at this plan's 5.85 cm its friction and drag cost
-    less (~0.924): the stroke is 0.12 % fast, and it must be fast, not slow. The plan comes to rest
-    at the floor, a knife edge: it touches before burn-out, while the side thrust still swings the
-    velocity out of plane (~0.3 m/s)."""
+    over the 3-8 cm bench (spring_launch.py); its friction and drag make the stroke depend on the
+    compression (0.12 % fast at the 5.85 cm of the old 5 m-lip site, 0.03 % slow at the 4.37 cm of
+    the rover-at-the-lip site, landing at 0.07 m/s). The plan comes to rest at the floor, a knife
+    edge: a fast stroke touches before burn-out, while the side thrust still swings the velocity."""
     sc, plans = nominal
     assert plans[0].feasible
     b = mc.fly_plans(sc, plans, _quiet(1))
-    assert 1.0 < b.launch_speed_mps[0] / plans[0].launch_speed_mps < 1.002
+    assert abs(b.launch_speed_mps[0] / plans[0].launch_speed_mps - 1.0) < 0.002
     assert b.touchdown_speed_mps[0] < 0.5
     assert b.landing_error_m[0] < 0.05
 

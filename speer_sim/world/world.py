@@ -152,6 +152,7 @@ class SimWorld:
         self.saturated_wheel_commands = 0
         self.launch_count = 0
         self.azimuth_rad = sc.launcher_pose.azimuth_rad  # the rover's heading (the azimuth event turns it)
+        self._range_truth = (math.nan, math.nan)  # (azimuth, range) of the last range_truth cast
         self.t_s = 0.0  # sim time of the integrated state
         self._queue: list[_Queued] = []
         self._seq = itertools.count()
@@ -505,7 +506,11 @@ class SimWorld:
         return np.array([c * x + s * y, -s * x + c * y, z])
 
     def range_truth(self) -> float:
-        """Range along the sensor head's rangefinder beam at its survey pointing (config/sensor_head.yaml)."""
-        head = self.sc.sensor_head
-        o = self.to_terrain(head.rangefinder_origin())
-        return cast_one(self.sc.terrain(), o, self.to_terrain(head.rangefinder_direction()))
+        """Range along the sensor head's rangefinder beam at its survey pointing (config/sensor_head.yaml);
+        the beam only moves with the rover, so the cast is kept per azimuth (the world ticks fast)."""
+        if self._range_truth[0] != self.azimuth_rad:
+            head = self.sc.sensor_head
+            o = self.to_terrain(head.rangefinder_origin())
+            r = cast_one(self.sc.terrain(), o, self.to_terrain(head.rangefinder_direction()))
+            self._range_truth = (self.azimuth_rad, r)
+        return self._range_truth[1]
