@@ -31,6 +31,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ArmBot.srv"
   "srv/SendTrim.srv"
   "srv/RayCast.srv"
+  "srv/MeasureRange.srv"
   "srv/SetElevation.srv"
   "srv/SetTilt.srv"
   "action/Preload.action"

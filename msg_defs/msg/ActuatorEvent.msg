@@ -6,6 +6,7 @@ uint8 EVENT_LOAD_ATTITUDE=3      # value[0..3] = bot attitude quaternion x, y, z
 uint8 EVENT_RELEASE=4            # latch opened: the stroke starts (separation follows it, ~25 ms)
 uint8 EVENT_IGNITE=5             # igniter line fired
 uint8 EVENT_RESET=6              # new bot in the launcher (elevation, preload and wheels stay as set)
+uint8 EVENT_SET_AZIMUTH=7        # value[0] = launcher (rover) azimuth rad, terrain frame, left of its x > 0
 # header.stamp: EVENT_RELEASE and EVENT_IGNITE take effect at exactly this sim time (required: zero,
 # behind the world's state, stale or far-future stamps are refused and counted, sim_world_node.py);
 # the other events take effect when they arrive, whatever their stamp.

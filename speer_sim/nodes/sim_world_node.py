@@ -20,14 +20,18 @@ ROS interface (names relative to the node's namespace unless absolute; SI units,
   `sim/bot_pose` (geometry_msgs/PoseStamped, frame "terrain"), `sim/bot_twist`
   (geometry_msgs/TwistStamped: linear in the terrain frame, angular in body axes), `sim/bot_phase`
   (std_msgs/String: loaded, flying, landed), `sim/imu_truth` (sensor_msgs/Imu, body frame "bot", no
-  noise), `sim/range_truth` (sensor_msgs/Range along the launcher boresight), `sim/imu_samples`
-  (speer_msgs/ImuSamples: every true IMU sample t = k / imu_odr_hz passed in the tick, body frame
-  "bot", noise-free; for the bot's sim IMU backend, which adds the LSM6DSOX model of
+  noise), `sim/range_truth` (sensor_msgs/Range along the sensor head's rangefinder beam at its survey pointing),
+  `sim/imu_samples` (speer_msgs/ImuSamples: every true IMU sample t = k / imu_odr_hz passed in the
+  tick, body frame "bot", noise-free; for the bot's sim IMU backend, which adds the LSM6DSOX model of
   speer_sim/sensors/imu_model.py; in the wheels (spin with slip), in the stroke, in flight, landed),
   `sim/launch_truth` (speer_msgs/LaunchTruth, latched: transient local, depth 1; release and
   separation stamps, exit velocity in the launch frame, body rate at separation; re-published with
   the ignition and with the touchdown filled in).
-- Serves `sim/ray_cast` (speer_msgs/RayCast: any ray into the terrain, terrain frame).
+- Serves `sim/ray_cast` (speer_msgs/RayCast: any ray into the terrain, for sensor backends;
+  frame_id "" or "terrain": terrain frame; "launcher": the launch frame at the rover's current
+  azimuth, the world rotates; anything else is answered as no hit, `count/rejected_ray_casts`).
+- ActuatorEvent EVENT_SET_AZIMUTH (value[0] rad, terrain frame) turns the rover: the launch plane of
+  the next release (a configuration event; refused with a bot released, `count/refused_released`).
 - Parameters: `scenario`, `seed`, `noise`, `imu_odr_hz`, `clock_mode`, `physics_lag_ticks`,
   `use_sim_time` read-only;
   `tick_hz` (the timer is rebuilt on set), `time_scale`, `max_event_age_s`, `max_event_lead_s`
@@ -72,6 +76,7 @@ from speer_sim.world.world import ActuatorEventError, EventPolicy, SimWorld
 
 RAY_CAST_DEFAULT_MAX_M = 500.0
 TERRAIN_FRAME = "terrain"  # the world's truth frame (see the module docstring)
+LAUNCH_FRAME = "launcher"  # RayCast frame_id of the launch frame at the rover's current azimuth
 CLOCK_MODES = ("realtime", "lockstep")
 
 PARAMS = (
@@ -121,7 +126,8 @@ PARAMS = (
         "imu_odr_hz", 1660.0, "sample rate of sim/imu_samples (Hz)", min_value=12.5, max_value=6660.0, read_only=True
     ),
 )
-EVENT_NAMES = {0: "elevation", 1: "preload", 2: "wheels", 3: "attitude", 4: "release", 5: "ignite", 6: "reset"}
+EVENT_NAMES = {0: "elevation", 1: "preload", 2: "wheels", 3: "attitude", 4: "release", 5: "ignite", 6: "reset",
+               7: "azimuth"}
 
 
 def _seconds(stamp: Any) -> float:
@@ -275,6 +281,13 @@ class SimWorldNode(Node):
         """Truth range along any ray; a zero direction is answered as no hit, never raised."""
         o = np.array([request.origin.x, request.origin.y, request.origin.z], dtype=float)
         d = np.array([request.direction.x, request.direction.y, request.direction.z], dtype=float)
+        launch = request.frame_id == LAUNCH_FRAME
+        if launch:  # the launch frame turns with the rover: same origin, rotated by its azimuth
+            o, d = self.world.to_terrain(o), self.world.to_terrain(d)
+        elif request.frame_id not in ("", TERRAIN_FRAME):
+            self.diagnostics.health.count("rejected_ray_casts")
+            response.hit, response.range_m = False, math.inf
+            return response
         norm = float(np.linalg.norm(d))
         max_range = request.max_range_m if request.max_range_m > 0.0 else RAY_CAST_DEFAULT_MAX_M
         rng_m = self.world.cast(o, d / norm, max_range) if norm > 0.0 and np.all(np.isfinite(o)) else math.inf
@@ -282,6 +295,8 @@ class SimWorldNode(Node):
         response.range_m = float(rng_m)
         if response.hit:
             hit = o + d / norm * rng_m
+            if launch:
+                hit = self.world.to_launch(hit)
             response.point.x, response.point.y, response.point.z = (float(x) for x in hit)
         return response
 

@@ -44,7 +44,7 @@ from speer_sim.dynamics.rigid_body import BodyState, quat_conj, quat_exp, quat_m
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
 from speer_sim.dynamics.spring_launch import launch, loss_scale_for
 from speer_sim.sensors.imu_model import ImuTruth
-from speer_sim.sensors.raycast import boresight, cast_one
+from speer_sim.sensors.raycast import cast_one
 from speer_sim.world import scenario
 from speer_sim.world.truth import Truth
 
@@ -52,7 +52,7 @@ FloatArray = NDArray[np.float64]
 
 # a wheel command above the servo's limit saturates up to this factor and is refused beyond it
 WHEEL_SATURATION_FACTOR = 2.0
-EVENTS = ("elevation", "preload", "wheels", "attitude", "release", "ignite", "reset")
+EVENTS = ("elevation", "preload", "wheels", "attitude", "release", "ignite", "reset", "azimuth")
 TIMED_EVENTS = ("release", "ignite")  # need a stamp: they take effect at it
 
 
@@ -151,6 +151,8 @@ class SimWorld:
         self.steps = (coast_step_s, burn_step_s)
         self.saturated_wheel_commands = 0
         self.launch_count = 0
+        self.azimuth_rad = sc.launcher_pose.azimuth_rad  # the rover's heading (the azimuth event turns it)
+        self._range_truth = (math.nan, math.nan)  # (azimuth, range) of the last range_truth cast
         self.t_s = 0.0  # sim time of the integrated state
         self._queue: list[_Queued] = []
         self._seq = itertools.count()
@@ -234,7 +236,7 @@ class SimWorld:
         return done
 
     def _check_values(self, kind: str, v: tuple[float, ...]) -> None:
-        need = {"elevation": 1, "preload": 1, "wheels": 2, "attitude": 4}.get(kind, 0)
+        need = {"elevation": 1, "preload": 1, "wheels": 2, "attitude": 4, "azimuth": 1}.get(kind, 0)
         if len(v) < need:
             raise ActuatorEventError(f"{kind}: needs {need} value(s), got {len(v)}", "missing_value")
         if need:
@@ -253,6 +255,8 @@ class SimWorld:
                 )
         elif kind == "attitude" and float(np.linalg.norm(v[:4])) < 1e-9:
             raise ActuatorEventError("attitude: zero quaternion")
+        elif kind == "azimuth" and self.release_t is not None:
+            raise ActuatorEventError("azimuth: the rover does not turn with a bot released (reset first)", "released")
 
     def _apply(self, kind: str, v: tuple[float, ...]) -> None:
         if kind == "elevation":
@@ -271,6 +275,9 @@ class SimWorld:
             self._ignite()
         elif kind == "reset":
             self.reset()
+        elif kind == "azimuth":  # the rover turns: the launch plane of the next release
+            self.azimuth_rad = math.remainder(v[0], 2 * math.pi)
+            self._spin_ref = (self.t_s, self._q_load_terrain())
 
     # immediate forms (tests, Monte Carlo-like scripts): applied at the integrated time
     def set_elevation(self, rad: float) -> None:
@@ -286,6 +293,11 @@ class SimWorld:
         before = self.saturated_wheel_commands
         self._now("wheels", (w0, w1))
         return self.saturated_wheel_commands > before
+
+    def set_azimuth(self, rad: float) -> None:
+        """The rover turns the launcher to `rad` (terrain frame, left of its x > 0); refused with a
+        bot released."""
+        self._now("azimuth", (rad,))
 
     def load_attitude(self, q_wxyz: FloatArray) -> None:
         q = np.asarray(q_wxyz, dtype=float)
@@ -331,7 +343,7 @@ class SimWorld:
             record_pulse=True,
         )
         w_b = self._wheel_body_rate()
-        th, az = self.elevation_rad, self.sc.launcher_pose.azimuth_rad
+        th, az = self.elevation_rad, self.azimuth_rad
         v0 = float(st.speed_mps[0])
         self.stroke_s = float(st.stroke_time_s[0])
         self.latch_t = t_now
@@ -441,7 +453,7 @@ class SimWorld:
 
     def _q_load_terrain(self) -> FloatArray:
         """The loading attitude (a launch-frame command) in the terrain frame."""
-        return quat_mul(launch_to_terrain(self.sc.launcher_pose.azimuth_rad)[None, :], self.q_load[None, :])[0]
+        return quat_mul(launch_to_terrain(self.azimuth_rad)[None, :], self.q_load[None, :])[0]
 
     def _loaded_attitude(self, t: FloatArray | float) -> FloatArray:
         t_ref, q_ref = self._spin_ref
@@ -482,8 +494,23 @@ class SimWorld:
         """Range along a unit ray to the terrain (inf when nothing is hit within max_range_m)."""
         return cast_one(self.sc.terrain(), origin, direction, max_range_m)
 
-    def range_truth(self, azimuth_rad: float | None = None) -> float:
-        """Range along the launcher's boresight (default azimuth: the launcher's)."""
-        o = np.array(self.sc.launcher_pose.rangefinder_offset_m)
-        az = self.sc.launcher_pose.azimuth_rad if azimuth_rad is None else azimuth_rad
-        return cast_one(self.sc.terrain(), o, boresight(self.elevation_rad, az))
+    def to_terrain(self, v: FloatArray) -> FloatArray:
+        """A launch-frame vector (or point: same origin) in the terrain frame at the rover's azimuth."""
+        c, s = math.cos(self.azimuth_rad), math.sin(self.azimuth_rad)
+        x, y, z = (float(a) for a in v)
+        return np.array([c * x - s * y, s * x + c * y, z])
+
+    def to_launch(self, v: FloatArray) -> FloatArray:
+        c, s = math.cos(self.azimuth_rad), math.sin(self.azimuth_rad)
+        x, y, z = (float(a) for a in v)
+        return np.array([c * x + s * y, -s * x + c * y, z])
+
+    def range_truth(self) -> float:
+        """Range along the sensor head's rangefinder beam at its survey pointing (config/sensor_head.yaml);
+        the beam only moves with the rover, so the cast is kept per azimuth (the world ticks fast)."""
+        if self._range_truth[0] != self.azimuth_rad:
+            head = self.sc.sensor_head
+            o = self.to_terrain(head.rangefinder_origin())
+            r = cast_one(self.sc.terrain(), o, self.to_terrain(head.rangefinder_direction()))
+            self._range_truth = (self.azimuth_rad, r)
+        return self._range_truth[1]
