@@ -9,16 +9,23 @@ from typing import Any
 from speer_common.errors import StartupError
 
 
-def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
-    """Build the node with `factory` and spin it; StartupError exits 2 with its message."""
+def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, threads: int = 0) -> int:
+    """Build the node with `factory` and spin it; StartupError exits 2 with its message.
+    threads > 0 spins a MultiThreadedExecutor (a node that blocks a callback while it waits for
+    replies, like the sequencer's mission), else the default single-threaded executor."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 
     rclpy.init(args=list(sys.argv if args is None else args))
     node = None
     try:
         node = factory()
-        rclpy.spin(node)
+        if threads > 0:
+            executor = MultiThreadedExecutor(num_threads=threads)
+            executor.add_node(node)
+            executor.spin()
+        else:
+            rclpy.spin(node)
     except StartupError as exc:
         print(f"{_exe_name()}: {exc}", file=sys.stderr)
         return 2

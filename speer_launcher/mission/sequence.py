@@ -141,12 +141,22 @@ class Sequencer:
         res = MissionResult("aborted", "", "", [], [], released=False)
         p = self.ports
         try:
-            res.site = self._step(res, "select_site", lambda t: p.select_site(list(exclude_site_ids or []), t),
-                                  lambda s: f"site {s.site_id} at x={s.x_m:.2f} z={s.z_m:.2f} m, score {s.score:.2f}"
-                                  + (f" ({s.why})" if s.why else ""))
+            res.site = self._step(
+                res,
+                "select_site",
+                lambda t: p.select_site(list(exclude_site_ids or []), t),
+                lambda s: (
+                    f"site {s.site_id} at x={s.x_m:.2f} z={s.z_m:.2f} m, score {s.score:.2f}"
+                    + (f" ({s.why})" if s.why else "")
+                ),
+            )
             site = res.site
-            res.reading = self._step(res, "measure_range", lambda t: self._measure(site, t),
-                                     lambda r: f"{r.mean_m:.3f} m +- {r.stddev_m:.3f} (n={r.count})")
+            res.reading = self._step(
+                res,
+                "measure_range",
+                lambda t: self._measure(site, t),
+                lambda r: f"{r.mean_m:.3f} m +- {r.stddev_m:.3f} (n={r.count})",
+            )
             reading = res.reading
             range_time = self.now()
             plan = self._step(res, "solve", lambda t: p.solve(site, reading, t), _plan_text)
@@ -160,8 +170,9 @@ class Sequencer:
             self._step(res, "aim", lambda t: self._aim(plan, t), lambda a: f"elevation {math.degrees(a):.2f} deg")
             self._step(res, "preload", lambda t: self._preload(plan, t), lambda x: f"compression {x * 1e3:.2f} mm")
             self._step(res, "calibrate_gyro", p.calibrate_gyro, lambda _: "bot gyro bias calibrated at rest")
-            self._step(res, "spin_up", lambda t: self._spin(plan, t),
-                       lambda w: f"wheels {w[0]:.3f}, {w[1]:.3f} rad/s held")
+            self._step(
+                res, "spin_up", lambda t: self._spin(plan, t), lambda w: f"wheels {w[0]:.3f}, {w[1]:.3f} rad/s held"
+            )
             if dry_run:
                 res.failed_step, res.reason = "", "dry run: stopped before arming"
                 self._safe(res)
@@ -236,9 +247,16 @@ class Sequencer:
         assert plan is not None
         p = self.ports
         try:
-            res.exit_speed = self._step(res, "measure_exit_speed", lambda t: p.exit_speed(plan, t),
-                                        lambda e: f"{e.speed_mps:.4f} +- {e.sigma_mps:.4f} m/s ({e.source})"
-                                        if e.valid else f"invalid ({e.reason}): flying open loop")
+            res.exit_speed = self._step(
+                res,
+                "measure_exit_speed",
+                lambda t: p.exit_speed(plan, t),
+                lambda e: (
+                    f"{e.speed_mps:.4f} +- {e.sigma_mps:.4f} m/s ({e.source})"
+                    if e.valid
+                    else f"invalid ({e.reason}): flying open loop"
+                ),
+            )
             if not res.exit_speed.valid:
                 res.steps[-1].status = "open_loop"
         except StepError as exc:
@@ -273,9 +291,7 @@ class Sequencer:
             res.safing.append(action())
 
     # --- bookkeeping ------------------------------------------------------------------------------
-    def _step(
-        self, res: MissionResult, name: str, call: Callable[[float], Any], describe: Callable[[Any], str]
-    ) -> Any:
+    def _step(self, res: MissionResult, name: str, call: Callable[[float], Any], describe: Callable[[Any], str]) -> Any:
         index = STEPS.index(name)
         self.on_step(name, index, "started")
         t0 = self.now()
@@ -319,6 +335,5 @@ def _trim_text(t: TrimResult) -> str:
 
 def _track_text(t: TrackResult) -> str:
     return (
-        f"bot {t.final_state}, ignited={t.ignited}, {t.packets_received} packets "
-        f"({t.packets_lost} lost before repair)"
+        f"bot {t.final_state}, ignited={t.ignited}, {t.packets_received} packets ({t.packets_lost} lost before repair)"
     )

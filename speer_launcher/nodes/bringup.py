@@ -1,7 +1,168 @@
-"""`bringup`: composed bringup. Placeholder until the end-to-end-mission issue delivers it."""
+"""`bringup`: the whole launcher graph from config/bringup.yaml, composed in one process (default)
+or as separate processes (`--separate`), as `ros2 launch` would start it.
 
-from speer_common.node_main import not_built
+    ros2 run speer bringup [--config FILE] [-b NODE=BACKEND ...] [--use-sim-time] [--separate]
+
+Composed: every node in one process on one MultiThreadedExecutor (the sequencer blocks one thread
+per mission; the rest serve callbacks). Why: a bare rclpy process costs ~60 MB RSS and the Pi Zero 2 W
+has ~360 MB usable, so ten launcher processes would not fit (bench/bench_bringup_memory.py measures
+both). Separate: each node is its own `lib/speer/<executable>` with the same --ros-args; a node that
+dies takes the bring-up down (exit status 1) so a supervisor restarts the set.
+A node that cannot start (unknown backend, bad parameter) stops the bring-up with its one-line
+reason and exit status 2, and nothing is left running.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from speer_common.errors import StartupError
+from speer_launcher.bringup.graph import Graph, GraphError, load_graph, ros_args
 
 
-def main() -> int:
-    return not_built("the composed launcher graph in one process (end-to-end-mission issue)")
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="bringup", description="the SPEER launcher graph")
+    ap.add_argument("--config", default="", help="bring-up YAML (default: config/bringup.yaml)")
+    ap.add_argument(
+        "-b",
+        "--backend",
+        action="append",
+        default=[],
+        metavar="NODE=BACKEND",
+        help="override one node's backend, e.g. -b rangefinder=sf11_serial",
+    )
+    ap.add_argument("--use-sim-time", action="store_true", help="all nodes on /clock (simulated world)")
+    ap.add_argument("--separate", action="store_true", help="one process per node instead of one composed process")
+    return ap.parse_args(list(argv))
+
+
+def backend_overrides(items: Sequence[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        name, sep, backend = item.partition("=")
+        if not sep or not name or not backend:
+            raise GraphError(f"backend override {item!r} must be NODE=BACKEND")
+        out[name] = backend
+    return out
+
+
+def node_class(spec: str) -> Any:
+    module, _, cls = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(module), cls)
+    except (ImportError, AttributeError) as exc:
+        raise GraphError(f"bring-up: cannot load node class {spec}: {exc}") from exc
+
+
+def compose(graph: Graph, use_sim_time: bool, context: Any = None) -> list[Any]:
+    """Construct every node of the graph in this process; on a failure destroy those made and raise."""
+    nodes: list[Any] = []
+    try:
+        for entry in graph.nodes:
+            cls = node_class(entry.cls)
+            try:
+                nodes.append(cls(cli_args=ros_args(entry, graph, use_sim_time), context=context))
+            except StartupError as exc:
+                raise StartupError(f"{entry.name}: {exc}") from exc
+    except BaseException:
+        for node in nodes:
+            node.destroy_node()
+        raise
+    return nodes
+
+
+def run_composed(graph: Graph, use_sim_time: bool) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+
+    rclpy.init(args=sys.argv)
+    nodes: list[Any] = []
+    try:
+        nodes = compose(graph, use_sim_time)
+        executor = MultiThreadedExecutor(num_threads=graph.executor_threads)
+        for node in nodes:
+            executor.add_node(node)
+        print(
+            f"bringup: {len(nodes)} nodes composed in pid {os.getpid()}: {', '.join(graph.names())}",
+            file=sys.stderr,
+            flush=True,
+        )
+        executor.spin()
+    except StartupError as exc:
+        print(f"bringup: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def executable_path(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return os.path.join(get_package_prefix("speer"), "lib", "speer", name)
+
+
+def run_separate(graph: Graph, use_sim_time: bool, poll_s: float = 0.2) -> int:
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    stop = False
+
+    def on_signal(signum: int, frame: object) -> None:
+        nonlocal stop
+        stop = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    status = 0
+    try:
+        for entry in graph.nodes:
+            procs[entry.name] = subprocess.Popen(
+                [executable_path(entry.executable), *ros_args(entry, graph, use_sim_time)]
+            )
+        print(
+            f"bringup: {len(procs)} node processes: " + ", ".join(f"{n}={p.pid}" for n, p in procs.items()),
+            file=sys.stderr,
+            flush=True,
+        )
+        while not stop:
+            dead = {n: p.returncode for n, p in procs.items() if p.poll() is not None}
+            if dead:
+                print(f"bringup: node process(es) exited: {dead}; stopping the graph", file=sys.stderr)
+                status = 2 if 2 in dead.values() else 1
+                break
+            time.sleep(poll_s)  # a supervisor loop, not a test wait
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10.0
+        for p in procs.values():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+    return status
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    raw = list(sys.argv[1:] if argv is None else argv)
+    if "--ros-args" in raw:
+        raw = raw[: raw.index("--ros-args")]
+    args = parse_args(raw)
+    try:
+        graph = load_graph(args.config or None, backend_overrides(args.backend))
+    except GraphError as exc:
+        print(f"bringup: {exc}", file=sys.stderr)
+        return 2
+    return run_separate(graph, args.use_sim_time) if args.separate else run_composed(graph, args.use_sim_time)

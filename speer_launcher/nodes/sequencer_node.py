@@ -1,7 +1,613 @@
-"""`sequencer_node`: launch sequencer. Placeholder until the end-to-end-mission issue delivers it."""
+"""`sequencer_node` (node `sequencer`, namespace /launcher): the launch sequence as one action.
 
-from speer_common.node_main import not_built
+ROS interface (names relative to /launcher unless absolute):
+- action `sequencer/launch_bot` (speer_msgs/LaunchBot): one mission; feedback names each step;
+  the result says which step failed and why, with every step's status and duration and the full
+  record as JSON. Cancelling the goal is the operator abort. One mission at a time (a second goal
+  is rejected).
+- topic `sequencer/status` (speer_msgs/LauncherStatus) at 2 Hz and on every step.
+- clients: `site_selector/select_site`, `rangefinder/measure`, `trajectory_solver/solve`,
+  `ground_link/upload_plan`, `ground_link/arm`, `ground_link/trim`, `aim/set_elevation`,
+  `aim/release`, `aim/close_latch`, actions `preload/preload`, `spin/spin_up`, services
+  `preload/detension`, `spin/stop`; topics `exit_speed`, `/bot/flight_state`, `/bot/telemetry`,
+  `/bot/imu`.
+The steps, their checks and the abort rules are the pure core speer_launcher/mission/sequence.py;
+this node only turns each step into its service/action call with the step's timeout (node clock,
+so sim time in simulation) and polls the operator's cancel while it waits. Runs on a
+MultiThreadedExecutor: the mission blocks one thread, the replies arrive on the others.
+Parameters: config/sequencer.yaml (timeouts per step, tolerances, range samples, trim policy).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from collections import deque
+from typing import Any
+
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.node import Node
+from speer_common.trim import TrimPolicy
+
+from speer_common.diagnostics import DiagnosticsPublisher
+from speer_common.errors import StartupError
+from speer_common.motor import load_motor
+from speer_common.params import ParamSpec, declare
+from speer_common.paths import config_dir
+from speer_launcher.mission.convert import plan_from_msg, record_dict, site_from_msg, solution_from_msg
+from speer_launcher.mission.ports import (
+    ExitSpeedReading,
+    OperatorAbortError,
+    Plan,
+    RangeReading,
+    Site,
+    StepError,
+    StepTimeoutError,
+    TrackResult,
+    TrimResult,
+)
+from speer_launcher.mission.sequence import DEFAULT_TIMEOUTS_S, STEPS, Sequencer, SequencerConfig
+
+PARAMS = (
+    *(
+        ParamSpec(
+            f"timeout_{s}_s",
+            DEFAULT_TIMEOUTS_S[s],
+            f"s, timeout of step {s} (node clock)",
+            min_value=0.1,
+            max_value=3600.0,
+        )
+        for s in STEPS
+    ),
+    ParamSpec(
+        "max_data_age_s",
+        120.0,
+        "s, range and plan older than this are stale at release",
+        min_value=1.0,
+        max_value=3600.0,
+    ),
+    ParamSpec("range_tolerance_m", 0.5, "m, measured range vs the site selector's", min_value=0.01, max_value=10.0),
+    ParamSpec("max_range_stddev_m", 0.3, "m, larger spread is not a steady target", min_value=0.001, max_value=10.0),
+    ParamSpec(
+        "range_samples", 20, "readings averaged by the rangefinder's measure service", min_value=1, max_value=1000
+    ),
+    ParamSpec("min_range_count", 5, "valid readings needed", min_value=1, max_value=1000),
+    ParamSpec("elevation_tolerance_rad", 0.0087, "rad, achieved vs planned elevation", min_value=1e-4, max_value=0.2),
+    ParamSpec("compression_tolerance_m", 0.0005, "m, achieved vs planned compression", min_value=1e-5, max_value=0.01),
+    ParamSpec("wheel_tolerance_frac", 0.01, "1, held vs planned wheel speed", min_value=1e-4, max_value=0.2),
+    ParamSpec("gyro_rest_samples", 50, "bot gyro samples checked at rest before spin-up", min_value=5, max_value=10000),
+    ParamSpec(
+        "gyro_rest_max_radps",
+        0.02,
+        "rad/s, a resting bot's bias-corrected gyro must read below this",
+        min_value=1e-4,
+        max_value=1.0,
+    ),
+    ParamSpec("motor", "D12", "motor of the bots (for retime), name in config/motors or a .eng path"),
+    ParamSpec("max_abs_trim_s", 0.150, "s, trims beyond this are not sent", min_value=0.0, max_value=2.0),
+    ParamSpec(
+        "trim_deadline_before_ignition_s",
+        1.0,
+        "s, a trim must reach the bot this long before ignition",
+        min_value=0.0,
+        max_value=10.0,
+    ),
+    ParamSpec(
+        "settle_after_landing_s", 2.0, "s, telemetry wait after the bot reports landed", min_value=0.0, max_value=600.0
+    ),
+)
+LANDED_STATES = {6: "LANDED", 7: "SCIENCE"}
+FINAL_BAD_STATES = {8: "ABORT", 9: "SAFED"}
+STATE_NAMES = {
+    0: "SAFE",
+    1: "PLAN_LOADED",
+    2: "ARMED",
+    3: "LAUNCHED",
+    4: "COAST",
+    5: "BURN",
+    6: "LANDED",
+    7: "SCIENCE",
+    8: "ABORT",
+    9: "SAFED",
+}
 
 
-def main() -> int:
-    return not_built("the launch sequencer (end-to-end-mission issue)")
+class RosPorts:
+    """MissionPorts over ROS: each step a service/action call bounded by its timeout."""
+
+    def __init__(self, node: SequencerNode) -> None:
+        self.node = node
+        self.goal_handle: Any = None
+        self._clients: dict[str, Any] = {}
+        self.plan_counter = 0
+        self.trim_counter = 0
+        self.release_time_s = math.nan
+
+    # --- waiting --------------------------------------------------------------------------------
+    def now(self) -> float:
+        return float(self.node.get_clock().now().nanoseconds) * 1e-9
+
+    def cancelled(self) -> bool:
+        return bool(self.goal_handle is not None and self.goal_handle.is_cancel_requested)
+
+    def wait(self, done: Any, timeout_s: float, what: str) -> None:
+        """Until done() or the timeout on the node clock (capped in wall time, should /clock stop)."""
+        deadline = self.now() + timeout_s
+        wall_deadline = time.monotonic() + 3.0 * timeout_s + 10.0
+        event = threading.Event()
+        while not done():
+            if self.cancelled():
+                raise OperatorAbortError(f"operator abort during {what}")
+            if self.now() > deadline or time.monotonic() > wall_deadline:
+                raise StepTimeoutError(f"{what}: no answer within {timeout_s:.1f} s")
+            event.wait(0.01)
+
+    def _client(self, kind: str, name: str, type_: Any) -> Any:
+        if name not in self._clients:
+            grp = self.node.cb_group
+            self._clients[name] = (
+                ActionClient(self.node, type_, name, callback_group=grp)
+                if kind == "action"
+                else self.node.create_client(type_, name, callback_group=grp)
+            )
+        return self._clients[name]
+
+    def call(self, name: str, type_: Any, request: Any, timeout_s: float) -> Any:
+        client = self._client("srv", name, type_)
+        self.wait(client.service_is_ready, timeout_s, f"service {name} to appear")
+        future = client.call_async(request)
+        try:
+            self.wait(future.done, timeout_s, f"service {name}")
+        except StepError:
+            client.remove_pending_request(future)
+            raise
+        return future.result()
+
+    def goal(self, name: str, type_: Any, goal: Any, timeout_s: float) -> Any:
+        client = self._client("action", name, type_)
+        self.wait(client.server_is_ready, timeout_s, f"action {name} to appear")
+        send = client.send_goal_async(goal)
+        self.wait(send.done, timeout_s, f"action {name} to accept the goal")
+        handle = send.result()
+        if not handle.accepted:
+            raise StepError(f"action {name} rejected the goal")
+        result = handle.get_result_async()
+        try:
+            self.wait(result.done, timeout_s, f"action {name}")
+        except StepError:
+            cancel = handle.cancel_goal_async()
+            end = time.monotonic() + 5.0
+            while not cancel.done() and time.monotonic() < end:
+                threading.Event().wait(0.01)
+            raise
+        return result.result().result
+
+    # --- steps ----------------------------------------------------------------------------------
+    def select_site(self, exclude_site_ids: list[int], timeout_s: float) -> Site:
+        from speer_msgs.srv import SelectSite
+
+        req = SelectSite.Request(exclude_site_ids=list(exclude_site_ids))
+        if self.node.goal_hint is not None:
+            req.use_hint, req.hint = True, self.node.goal_hint
+        res = self.call("site_selector/select_site", SelectSite, req, timeout_s)
+        if not res.success:
+            raise StepError(f"no landing site: {res.message}")
+        return site_from_msg(res.site, res.message)
+
+    def measure_range(self, site: Site, timeout_s: float) -> RangeReading:
+        from speer_msgs.srv import MeasureRange
+
+        n = int(self.node.params["range_samples"])
+        req = MeasureRange.Request(samples=n, timeout_s=float(timeout_s))
+        res = self.call("rangefinder/measure", MeasureRange, req, timeout_s)
+        if not res.success:
+            raise StepError(f"rangefinder: {res.message}")
+        return RangeReading(float(res.mean_m), float(res.stddev_m), int(res.count))
+
+    def solve(self, site: Site, reading: RangeReading, timeout_s: float) -> Plan:
+        from speer_msgs.srv import SolveLaunch
+
+        msg = site.msg
+        msg.range_m, msg.range_stddev_m = reading.mean_m, reading.stddev_m
+        msg.position.x = reading.mean_m * math.cos(msg.elevation_rad)
+        msg.position.z = reading.mean_m * math.sin(msg.elevation_rad)
+        req = SolveLaunch.Request(site=msg, auto_angle=True, commit=True)
+        res = self.call("trajectory_solver/solve", SolveLaunch, req, timeout_s)
+        if not res.solution.feasible:
+            return plan_from_msg(res.solution, 0)
+        if not res.success or not res.committed:
+            raise StepError(f"solver did not commit the plan: {res.message}")
+        self.plan_counter += 1
+        return plan_from_msg(res.solution, self.plan_counter)
+
+    def upload_plan(self, plan: Plan, timeout_s: float) -> str:
+        from speer_msgs.srv import UploadPlan
+
+        req = UploadPlan.Request()
+        req.plan = self.node.ignition_plan(plan)
+        res = self.call("ground_link/upload_plan", UploadPlan, req, timeout_s)
+        if not res.accepted:
+            raise StepError(f"the bot refused the plan: {res.message}")
+        return str(getattr(res, "checksum", "") or res.message)
+
+    def aim(self, plan: Plan, timeout_s: float) -> float:
+        from speer_msgs.srv import SetElevation
+
+        res = self.call(
+            "aim/set_elevation", SetElevation, SetElevation.Request(elevation_rad=plan.launch_angle_rad), timeout_s
+        )
+        if not res.success:
+            raise StepError(f"aim: {res.message}")
+        return float(res.elevation_rad)
+
+    def preload(self, plan: Plan, timeout_s: float) -> float:
+        from speer_msgs.action import Preload
+
+        goal = Preload.Goal(
+            target_kind=Preload.Goal.TARGET_MICROSTEPS,
+            target_microsteps=int(plan.msg.stepper_target_microsteps),
+            timeout_s=float(timeout_s),
+        )
+        res = self.goal("preload/preload", Preload, goal, timeout_s + 1.0)
+        if not res.success:
+            raise StepError(f"preload: {res.message}")
+        return float(res.final_compression_m)
+
+    def calibrate_gyro(self, timeout_s: float) -> None:
+        """The bot's bias-corrected gyro at rest must stream and read near zero before spin-up."""
+        node = self.node
+        n = int(node.params["gyro_rest_samples"])
+        with node.lock:
+            node.gyro.clear()
+        self.wait(lambda: len(node.gyro) >= n, timeout_s, f"{n} gyro samples from the bot (/bot/imu)")
+        with node.lock:
+            rates = list(node.gyro)[-n:]
+        mean = [sum(r[i] for r in rates) / n for i in range(3)]
+        norm = math.sqrt(sum(m * m for m in mean))
+        limit = float(node.params["gyro_rest_max_radps"])
+        if norm > limit:
+            raise StepError(
+                f"bot gyro at rest reads {norm:.4f} rad/s > {limit:.4f} rad/s: bias not calibrated or the bot is moving"
+            )
+
+    def spin_up(self, plan: Plan, timeout_s: float) -> tuple[float, float]:
+        from speer_msgs.action import SpinUp
+
+        goal = SpinUp.Goal()
+        goal.target_radps = [float(w) for w in plan.wheel_speeds_radps]
+        goal.tolerance_radps = 0.0
+        goal.timeout_s = float(timeout_s)
+        if hasattr(goal, "use_bot_rate"):
+            goal.use_bot_rate = True
+        res = self.goal("spin/spin_up", SpinUp, goal, timeout_s + 1.0)
+        if not res.success:
+            raise StepError(f"spin-up: {res.message}")
+        return float(res.achieved_radps[0]), float(res.achieved_radps[1])
+
+    def arm(self, plan: Plan, timeout_s: float) -> None:
+        from speer_msgs.srv import ArmBot
+
+        res = self.call("ground_link/arm", ArmBot, ArmBot.Request(arm=True, plan_id=plan.plan_id), timeout_s)
+        if not res.accepted:
+            raise StepError(f"the bot did not arm: {res.message}")
+
+    def release(self, timeout_s: float) -> float:
+        from std_srvs.srv import Trigger
+
+        res = self.call("aim/release", Trigger, Trigger.Request(), timeout_s)
+        if not res.success:
+            raise StepError(f"release: {res.message}")
+        self.release_time_s = self.now()
+        return self.release_time_s
+
+    def exit_speed(self, plan: Plan, timeout_s: float) -> ExitSpeedReading:
+        node = self.node
+        t_release = self.release_time_s
+        self.wait(
+            lambda: node.exit_reading is not None and node.exit_reading[0] >= t_release - 0.5,
+            timeout_s,
+            "the exit-speed reading of this launch (exit_speed)",
+        )
+        assert node.exit_reading is not None
+        _t, msg = node.exit_reading
+        return ExitSpeedReading(
+            bool(msg.valid), float(msg.speed_mps), float(msg.sigma_mps), str(msg.source), str(msg.reason)
+        )
+
+    def uplink_trim(self, plan: Plan, reading: ExitSpeedReading, timeout_s: float) -> TrimResult:
+        from speer_msgs.msg import IgnitionTrim
+        from speer_msgs.srv import SendTrim
+
+        from speer_launcher.flight_dynamics.retime import retime
+
+        node = self.node
+        assert node.exit_reading is not None
+        separation_s = node.exit_reading[0]
+        now = self.now() - separation_s
+        r = retime(
+            solution_from_msg(plan.msg),
+            reading.speed_mps,
+            now,
+            motor=node.motor,
+            exit_speed_sigma_mps=reading.sigma_mps,
+            policy=node.trim_policy,
+        )
+        if not r.accepted:
+            return TrimResult(False, False, r.trim_s, r.planned_ignition_time_s, r.reason)
+        self.trim_counter += 1
+        trim = IgnitionTrim(
+            plan_id=plan.plan_id,
+            counter=self.trim_counter,
+            ignition_time_s=r.ignition_time_s,
+            trim_s=r.trim_s,
+            sigma_s=r.sigma_s,
+        )
+        trim.stamp = node.get_clock().now().to_msg()
+        res = self.call("ground_link/trim", SendTrim, SendTrim.Request(trim=trim), timeout_s)
+        return TrimResult(True, bool(res.accepted), r.trim_s, r.ignition_time_s, str(res.message))
+
+    def track(self, plan: Plan, timeout_s: float) -> TrackResult:
+        node = self.node
+
+        def final() -> bool:
+            s = node.bot_state
+            return s is not None and (int(s.state) in LANDED_STATES or int(s.state) in FINAL_BAD_STATES)
+
+        self.wait(final, timeout_s, "the bot to report its landing (/bot/flight_state)")
+        settle = float(node.params["settle_after_landing_s"])
+        t_end = self.now() + settle
+        event = threading.Event()
+        while self.now() < t_end and not self.cancelled():
+            event.wait(0.02)
+        s = node.bot_state
+        state = STATE_NAMES.get(int(s.state), str(s.state))
+        with node.lock:
+            received, lost = node.telemetry_count, node.telemetry_lost
+        return TrackResult(
+            state,
+            bool(int(s.state) >= 5 and int(s.state) <= 7),
+            int(s.state) in LANDED_STATES,
+            float(s.ignition_time_s),
+            received,
+            lost,
+            "" if int(s.state) in LANDED_STATES else f"final state {state}",
+        )
+
+    # --- safing ----------------------------------------------------------------------------------
+    def _safe_call(self, what: str, name: str, type_: Any, request: Any, timeout_s: float = 30.0) -> str:
+        try:
+            res = self.call(name, type_, request, timeout_s)
+        except StepError as exc:
+            return f"{what} FAILED ({exc})"
+        ok = bool(getattr(res, "success", getattr(res, "accepted", False)))
+        return f"{what}: {res.message}" if ok else f"{what} FAILED ({res.message})"
+
+    def stop_wheels(self) -> str:
+        from std_srvs.srv import Trigger
+
+        return self._safe_call("wheels stopped", "spin/stop", Trigger, Trigger.Request())
+
+    def detension(self) -> str:
+        from std_srvs.srv import Trigger
+
+        return self._safe_call("spring detensioned", "preload/detension", Trigger, Trigger.Request(), 90.0)
+
+    def disarm(self) -> str:
+        from speer_msgs.srv import ArmBot
+
+        return self._safe_call("bot disarmed", "ground_link/arm", ArmBot, ArmBot.Request(arm=False), 10.0)
+
+    def close_latch(self) -> str:
+        from std_srvs.srv import Trigger
+
+        return self._safe_call("latch closed", "aim/close_latch", Trigger, Trigger.Request())
+
+
+class SequencerNode(Node):
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("sequencer", **kwargs)
+        from sensor_msgs.msg import Imu
+        from speer_msgs.action import LaunchBot
+        from speer_msgs.msg import BotFlightState, BotTelemetry, ExitSpeed, LauncherStatus
+
+        self.params = declare(self, PARAMS)
+        try:
+            self.motor = load_motor(str(self.params["motor"]), config_dir() / "motors")
+        except ValueError as exc:
+            raise StartupError(f"sequencer motor: {exc}") from exc
+        self.cb_group = ReentrantCallbackGroup()
+        self.lock = threading.Lock()
+        self.diagnostics = DiagnosticsPublisher(self, "sequencer", "sequencer")
+        self.diagnostics.health.ok("idle")
+        self.ports = RosPorts(self)
+        self.running = False
+        self.goal_hint: Any = None
+        self.exit_reading: tuple[float, Any] | None = None
+        self.bot_state: Any = None
+        self.gyro: deque[tuple[float, float, float]] = deque(maxlen=20000)
+        self.telemetry_count = 0
+        self.telemetry_lost = 0
+        self.launches = 0
+        self.aborts = 0
+        self.step = ""
+        self.detail = ""
+        self._Status = LauncherStatus
+        self.status_pub = self.create_publisher(LauncherStatus, "sequencer/status", 10)
+        self.create_subscription(ExitSpeed, "exit_speed", self.on_exit_speed, 10, callback_group=self.cb_group)
+        self.create_subscription(
+            BotFlightState, "/bot/flight_state", self.on_bot_state, 10, callback_group=self.cb_group
+        )
+        self.create_subscription(BotTelemetry, "/bot/telemetry", self.on_telemetry, 50, callback_group=self.cb_group)
+        self.create_subscription(Imu, "/bot/imu", self.on_imu, 200, callback_group=self.cb_group)
+        self.action = ActionServer(
+            self,
+            LaunchBot,
+            "sequencer/launch_bot",
+            execute_callback=self.execute,
+            goal_callback=self.on_goal,
+            cancel_callback=lambda _g: CancelResponse.ACCEPT,
+            callback_group=self.cb_group,
+        )
+        self.timer = self.create_timer(0.5, self.publish_status, callback_group=self.cb_group)
+
+    @property
+    def trim_policy(self) -> TrimPolicy:
+        return TrimPolicy(
+            max_abs_trim_s=float(self.params["max_abs_trim_s"]),
+            deadline_before_ignition_s=float(self.params["trim_deadline_before_ignition_s"]),
+        )
+
+    def config(self) -> SequencerConfig:
+        p = self.params
+        return SequencerConfig(
+            timeouts_s={s: float(p[f"timeout_{s}_s"]) for s in STEPS},
+            max_data_age_s=float(p["max_data_age_s"]),
+            range_tolerance_m=float(p["range_tolerance_m"]),
+            max_range_stddev_m=float(p["max_range_stddev_m"]),
+            min_range_count=int(p["min_range_count"]),
+            elevation_tolerance_rad=float(p["elevation_tolerance_rad"]),
+            compression_tolerance_m=float(p["compression_tolerance_m"]),
+            wheel_tolerance_frac=float(p["wheel_tolerance_frac"]),
+        )
+
+    def ignition_plan(self, plan: Plan) -> Any:
+        """The bot's IgnitionPlan from the committed solution (only fields the message defines)."""
+        from speer_msgs.msg import IgnitionPlan
+
+        msg = IgnitionPlan()
+        sol = plan.msg
+        values = {
+            "plan_id": plan.plan_id,
+            "ignition_time_s": plan.ignition_time_s,
+            "nominal_launch_speed_mps": plan.launch_speed_mps,
+            "burn_time_s": plan.burn_time_s,
+            "expected_spin_rate_radps": abs(plan.spin_rate_radps),
+            "launch_speed_mps": plan.launch_speed_mps,
+            "coast_time_s": float(sol.coast_time_s),
+            "max_coast_time_s": float(sol.coast_time_s),
+        }
+        for key, value in values.items():
+            if hasattr(msg, key):
+                setattr(msg, key, type(getattr(msg, key))(value))
+        return msg
+
+    # --- subscriptions ---------------------------------------------------------------------------
+    def on_exit_speed(self, msg: Any) -> None:
+        t = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
+        self.exit_reading = (t, msg)
+
+    def on_bot_state(self, msg: Any) -> None:
+        self.bot_state = msg
+
+    def on_telemetry(self, msg: Any) -> None:
+        with self.lock:
+            self.telemetry_count += 1
+            self.telemetry_lost = max(self.telemetry_lost, int(msg.packets_lost))
+
+    def on_imu(self, msg: Any) -> None:
+        w = msg.angular_velocity
+        with self.lock:
+            self.gyro.append((float(w.x), float(w.y), float(w.z)))
+
+    # --- action ----------------------------------------------------------------------------------
+    def on_goal(self, goal: Any) -> GoalResponse:
+        if self.running:
+            self.get_logger().warning("launch_bot goal rejected: a mission is running")
+            return GoalResponse.REJECT
+        self.running = True
+        return GoalResponse.ACCEPT
+
+    def execute(self, goal_handle: Any) -> Any:
+        from speer_msgs.action import LaunchBot
+        from speer_msgs.msg import MissionStep
+
+        goal = goal_handle.request
+        self.goal_hint = goal.hint if goal.use_hint else None
+        self.ports.goal_handle = goal_handle
+        self.exit_reading = None
+
+        def on_step(name: str, index: int, detail: str) -> None:
+            self.step, self.detail = name, detail
+            fb = LaunchBot.Feedback(step=name, step_index=index, step_count=len(STEPS), detail=detail[:500])
+            goal_handle.publish_feedback(fb)
+            self.get_logger().info(f"[{index + 1}/{len(STEPS)}] {name}: {detail}")
+            self.publish_status()
+
+        try:
+            seq = Sequencer(
+                self.ports, self.config(), now=self.ports.now, on_step=on_step, cancelled=self.ports.cancelled
+            )
+            res = seq.run(exclude_site_ids=list(goal.exclude_site_ids), dry_run=bool(goal.dry_run))
+        finally:
+            self.running = False
+            self.ports.goal_handle = None
+        self.launches += int(res.released)
+        self.aborts += int(res.outcome == "aborted")
+        self.step, self.detail = "", res.reason or res.outcome
+        out = LaunchBot.Result(
+            success=res.success, outcome=res.outcome, failed_step=res.failed_step, message=res.reason or "ok"
+        )
+        out.steps = [
+            MissionStep(
+                name=s.name, status=s.status, started_s=s.started_s, duration_s=s.duration_s, detail=s.detail[:500]
+            )
+            for s in res.steps
+        ]
+        if res.site is not None and res.site.msg is not None:
+            out.site = res.site.msg
+        if res.plan is not None and res.plan.msg is not None:
+            out.solution = res.plan.msg
+        if res.released:
+            sec = int(res.release_time_s)
+            out.release_stamp.sec, out.release_stamp.nanosec = sec, int((res.release_time_s - sec) * 1e9)
+        out.record_json = json.dumps(record_dict(res))
+        if res.outcome == "landed" or (res.failed_step == "" and res.outcome == "aborted" and goal.dry_run):
+            goal_handle.succeed()
+        elif goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        h = self.diagnostics.health
+        h.count(f"outcome_{res.outcome}")
+        if res.outcome == "landed":
+            h.ok(f"last mission landed (site {res.site.site_id if res.site else 0})")
+        else:
+            h.warn(f"last mission {res.outcome}: {res.reason}")
+        self.publish_status()
+        return out
+
+    def publish_status(self) -> None:
+        st = self._Status()
+        st.header.stamp = self.get_clock().now().to_msg()
+        st.phase = _phase(self._Status, self.step, self.running)
+        st.detail = f"{self.step}: {self.detail}" if self.step else self.detail
+        st.launches, st.aborts = self.launches, self.aborts
+        st.solution_age_s = st.range_age_s = math.inf
+        self.status_pub.publish(st)
+
+
+def _phase(status: Any, step: str, running: bool) -> int:
+    if not running:
+        return int(status.PHASE_IDLE)
+    table = {
+        "select_site": status.PHASE_IDLE,
+        "measure_range": status.PHASE_SITE_SELECTED,
+        "solve": status.PHASE_SITE_SELECTED,
+        "upload_plan": status.PHASE_SOLVED,
+        "aim": status.PHASE_PLAN_UPLOADED,
+        "preload": status.PHASE_PRELOADING,
+        "calibrate_gyro": status.PHASE_SPINNING,
+        "spin_up": status.PHASE_SPINNING,
+        "arm": status.PHASE_READY,
+        "release": status.PHASE_READY,
+    }
+    return int(table.get(step, status.PHASE_LAUNCHED))
+
+
+def main(args: list[str] | None = None) -> int:
+    from speer_common.node_main import run_node
+
+    return run_node(SequencerNode, args, threads=4)

@@ -1,0 +1,119 @@
+"""The launcher graph as data: which nodes, which class and executable, which backend, which params.
+
+Pure (no rclpy): `load_graph()` reads config/bringup.yaml (or a given file), checks every entry and
+every backend name against the node's known backends when it starts. Why one file: a bench engineer
+swaps one device to its real backend (`-b rangefinder=sf11_serial`) without touching the others,
+and the composed and the separate-process bring-up read the same description.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from speer_common.errors import StartupError
+from speer_common.paths import config_dir
+
+
+class GraphError(StartupError):
+    """The bring-up description is malformed (unknown key, missing class, unknown node)."""
+
+
+@dataclass(frozen=True)
+class NodeEntry:
+    name: str  # key in the file, e.g. "rangefinder"
+    cls: str  # "module:Class" of the rclpy Node subclass (composition)
+    executable: str  # `ros2 run speer <executable>` (separate processes)
+    backend: str = ""  # "" = the node has no backend parameter
+    params_file: str = ""  # YAML params file, relative to the config dir
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Graph:
+    namespace: str
+    executor_threads: int
+    nodes: tuple[NodeEntry, ...]
+
+    def names(self) -> list[str]:
+        return [n.name for n in self.nodes]
+
+
+ENTRY_KEYS = {"class", "executable", "backend", "params_file", "parameters", "enabled"}
+
+
+def load_graph(path: str | Path | None = None, backends: dict[str, str] | None = None) -> Graph:
+    """Read the bring-up file; `backends` overrides per-node backends (name -> backend)."""
+    p = Path(path) if path else config_dir() / "bringup.yaml"
+    try:
+        data = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise GraphError(f"cannot read bring-up file {p}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise GraphError(f"bring-up file {p} is not valid YAML: {exc}") from exc
+    if not isinstance(data, dict) or not isinstance(data.get("nodes"), dict):
+        raise GraphError(f"bring-up file {p}: needs a 'nodes:' mapping")
+    backends = dict(backends or {})
+    unknown = set(backends) - set(data["nodes"])
+    if unknown:
+        raise GraphError(f"backend override for unknown node(s) {sorted(unknown)}; nodes: {', '.join(data['nodes'])}")
+    entries = []
+    for name, raw in data["nodes"].items():
+        if not isinstance(raw, dict):
+            raise GraphError(f"bring-up file {p}: node {name!r} must be a mapping")
+        extra = set(raw) - ENTRY_KEYS
+        if extra:
+            raise GraphError(f"bring-up file {p}: node {name!r} has unknown keys {sorted(extra)}")
+        if not raw.get("enabled", True):
+            continue
+        for key in ("class", "executable"):
+            if not isinstance(raw.get(key), str) or (key == "class" and ":" not in raw[key]):
+                raise GraphError(
+                    f"bring-up file {p}: node {name!r} needs '{key}'" + (" as module:Class" if key == "class" else "")
+                )
+        params = raw.get("parameters") or {}
+        if not isinstance(params, dict):
+            raise GraphError(f"bring-up file {p}: node {name!r} parameters must be a mapping")
+        entries.append(
+            NodeEntry(
+                name=name,
+                cls=raw["class"],
+                executable=raw["executable"],
+                backend=str(backends.get(name, raw.get("backend", "")) or ""),
+                params_file=str(raw.get("params_file", "") or ""),
+                parameters=dict(params),
+            )
+        )
+    threads = data.get("executor_threads", 8)
+    if not isinstance(threads, int) or not 2 <= threads <= 64:
+        raise GraphError(f"bring-up file {p}: executor_threads must be an integer in [2, 64], got {threads!r}")
+    ns = data.get("namespace", "launcher")
+    if not isinstance(ns, str) or not ns.strip("/"):
+        raise GraphError(f"bring-up file {p}: namespace must be a non-empty string")
+    return Graph("/" + ns.strip("/"), threads, tuple(entries))
+
+
+def ros_args(entry: NodeEntry, graph: Graph, use_sim_time: bool) -> list[str]:
+    """--ros-args for one node: namespace, params file, backend and parameters (both modes use them)."""
+    args = ["--ros-args", "-r", f"__ns:={graph.namespace}"]
+    if entry.params_file:
+        f = Path(entry.params_file)
+        args += ["--params-file", str(f if f.is_absolute() else config_dir() / f)]
+    if entry.backend:
+        args += ["-p", f"backend:={entry.backend}"]
+    for key, value in entry.parameters.items():
+        args += ["-p", f"{key}:={_param_text(value)}"]
+    if use_sim_time:
+        args += ["-p", "use_sim_time:=true"]
+    return args
+
+
+def _param_text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list | dict):
+        return yaml.safe_dump(value, default_flow_style=True).strip()
+    return str(value)

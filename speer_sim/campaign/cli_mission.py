@@ -1,0 +1,110 @@
+"""`speer sim`: one whole simulated mission and its report (`make sim` runs it on the default scenario).
+
+    bin/speer sim [--scenario NAME] [--seed N] [--json] [--out DIR] [--live] [-b NODE=BACKEND]
+
+Prints the mission report (JSON with --json: outcome, touchdown_speed_mps, landing_error_m,
+ignition_error_ms, exit_speed_error_mps, telemetry_complete, steps, reason, files, ...), writes
+the trajectory/velocity plot, the site overlay and an MCAP recording of every topic to --out.
+Exit status: 0 landed, 1 hard landing or abort, 2 refused or the mission could not run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="test_pit_40m", help="scenario name in config/scenarios or a YAML path")
+    p.add_argument("--seed", type=int, default=1, help="the world's noise seed")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--out", default="sim_out", help="directory for the report, plots, recording and logs")
+    p.add_argument("--time-scale", type=float, default=4.0, help="sim seconds per wall second")
+    p.add_argument("--live", action="store_true", help="serve the running mission to Foxglove (WebSocket)")
+    p.add_argument("--live-port", type=int, default=8765)
+    p.add_argument(
+        "-b",
+        "--backend",
+        action="append",
+        default=[],
+        metavar="NODE=BACKEND",
+        help="override a launcher node's backend (config/bringup.yaml)",
+    )
+    p.add_argument(
+        "--world",
+        action="append",
+        default=[],
+        metavar="PARAM=VALUE",
+        help="a sim_world parameter, e.g. fault injection",
+    )
+    p.add_argument("--bot", action="append", default=[], metavar="PARAM=VALUE", help="a bot_node parameter")
+    p.add_argument("--exclude-site", action="append", type=int, default=[], help="a site id used before")
+    p.add_argument("--timeout", type=float, default=600.0, help="wall seconds for the whole mission")
+
+
+def _pairs(items: list[str], what: str) -> dict[str, Any]:
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        k, sep, v = item.partition("=")
+        if not sep or not k:
+            raise ValueError(f"{what} {item!r} must be KEY=VALUE")
+        out[k] = yaml.safe_load(v) if v else ""
+    return out
+
+
+def refused(args: argparse.Namespace, reason: str) -> int:
+    rep = {
+        "outcome": "refused",
+        "reason": reason,
+        "touchdown_speed_mps": None,
+        "landing_error_m": None,
+        "ignition_error_ms": None,
+        "exit_speed_error_mps": None,
+        "telemetry_complete": False,
+        "steps": [],
+        "files": {},
+    }
+    if args.json:
+        print(json.dumps(rep, indent=2))
+    else:
+        print(f"speer sim: refused: {reason}", file=sys.stderr)
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    from speer_sim.campaign.mission_report import render_text
+    from speer_sim.campaign.mission_runner import MissionError, MissionOptions, run_mission
+    from speer_sim.world import scenario
+
+    try:
+        scenario.load(args.scenario)
+    except scenario.ScenarioError as exc:
+        return refused(args, f"scenario: {exc}")
+    if not 0.05 <= args.time_scale <= 50.0:
+        return refused(args, f"--time-scale {args.time_scale} outside [0.05, 50]")
+    try:
+        from speer_launcher.nodes.bringup import backend_overrides
+
+        opts = MissionOptions(
+            scenario=args.scenario,
+            seed=args.seed,
+            time_scale=args.time_scale,
+            out_dir=Path(args.out),
+            backends=backend_overrides(args.backend),
+            world_params=_pairs(args.world, "--world"),
+            bot_backends=_pairs(args.bot, "--bot"),
+            live=args.live,
+            live_port=args.live_port,
+            exclude_site_ids=list(args.exclude_site),
+            mission_timeout_s=args.timeout,
+        )
+        rep: dict[str, Any] = run_mission(opts)
+    except (MissionError, ValueError) as exc:
+        return refused(args, str(exc))
+    print(json.dumps(rep, indent=2, default=str) if args.json else render_text(rep))
+    return {"landed": 0, "refused": 2}.get(rep["outcome"], 1)

@@ -1,0 +1,348 @@
+"""Run one simulated mission: the world, the launcher graph and the bot as separate processes on a
+ROS domain of their own, the `launch_bot` action driven to its end, every topic recorded to MCAP.
+
+Processes (as on the real system, where the bot is another computer): `sim_world_node` (publishes
+/clock, time_scale x faster than wall time), `bringup --use-sim-time` (the launcher graph composed
+in one process, sim backends), `bot_node` (its own process, talking to the launcher only over the
+link). This process is the operator: it sends the goal, prints the feedback as progress on stderr,
+records, and collects the world's truth for the report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from speer_common.recording import McapRecorder, RecordingError
+from speer_common.ros_env import isolate
+
+
+class MissionError(RuntimeError):
+    """The mission could not be run (a process died at start, the graph never came up)."""
+
+
+@dataclass
+class MissionOptions:
+    scenario: str = "test_pit_40m"
+    seed: int = 1
+    time_scale: float = 4.0
+    out_dir: Path = Path("sim_out")
+    backends: dict[str, str] = field(default_factory=dict)
+    bot_backends: dict[str, str] = field(default_factory=dict)
+    world_params: dict[str, Any] = field(default_factory=dict)
+    bringup_config: str = ""
+    live: bool = False
+    live_port: int = 8765
+    start_timeout_s: float = 60.0  # wall s for the graph to come up
+    mission_timeout_s: float = 600.0  # wall s for the whole action
+    settle_s: float = 3.0  # sim s after the outcome for telemetry to finish
+    exclude_site_ids: list[int] = field(default_factory=list)
+    progress: TextIO | None = None
+    faults: dict[str, Any] = field(default_factory=dict)
+
+
+def _exe(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return os.path.join(get_package_prefix("speer"), "lib", "speer", name)
+
+
+def _p(key: str, value: Any) -> list[str]:
+    if isinstance(value, bool):
+        value = "true" if value else "false"
+    return ["-p", f"{key}:={value}"]
+
+
+class Processes:
+    """The child processes of one mission, each with its log file; stop() leaves none running."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._logs: list[Any] = []
+
+    def start(self, name: str, argv: list[str]) -> None:
+        log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
+        self._logs.append(log)
+        self.procs[name] = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def dead(self) -> dict[str, int]:
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def tail(self, name: str, n: int = 6) -> str:
+        try:
+            lines = (self.log_dir / f"{name}.log").read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return " | ".join(lines[-n:])
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        deadline = time.monotonic() + timeout_s
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=5.0)
+        for log in self._logs:
+            log.close()
+
+
+def start_graph(opts: MissionOptions, procs: Processes) -> None:
+    world = [
+        _exe("sim_world_node"),
+        "--ros-args",
+        *_p("scenario", opts.scenario),
+        *_p("seed", opts.seed),
+        *_p("time_scale", float(opts.time_scale)),
+    ]
+    for k, v in opts.world_params.items():
+        world += _p(k, v)
+    procs.start("sim_world", world)
+    bringup = [_exe("bringup"), "--use-sim-time"]
+    if opts.bringup_config:
+        bringup += ["--config", opts.bringup_config]
+    for node, backend in opts.backends.items():
+        bringup += ["-b", f"{node}={backend}"]
+    procs.start("launcher", bringup)
+    bot = [_exe("bot_node"), "--ros-args", "-r", "__ns:=/bot", *_p("use_sim_time", True)]
+    for k, v in opts.bot_backends.items():
+        bot += _p(k, v)
+    procs.start("bot", bot)
+
+
+def msg_to_dict(msg: Any) -> Any:
+    """A ROS message as plain data (for JSON): fields by name, arrays as lists."""
+    if hasattr(msg, "get_fields_and_field_types"):
+        return {k: msg_to_dict(getattr(msg, k)) for k in msg.get_fields_and_field_types()}
+    if isinstance(msg, list | tuple):
+        return [msg_to_dict(x) for x in msg]
+    if hasattr(msg, "tolist"):
+        return msg.tolist()
+    if isinstance(msg, bytes):
+        return list(msg)
+    return msg
+
+
+def stamp_s(stamp: Any) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+class TruthCollector:
+    """The world's truth over ROS: trajectory samples, launch truth, touchdown (first floor contact)."""
+
+    def __init__(self, node: Any) -> None:
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        from std_msgs.msg import String
+
+        self.node = node
+        self.trajectory: list[tuple[float, ...]] = []
+        self._twist: Any = None
+        self.phase = ""
+        self.launch: dict[str, Any] = {}
+        self.touchdown: dict[str, Any] = {}
+        node.create_subscription(PoseStamped, "/sim/bot_pose", self.on_pose, 50)
+        node.create_subscription(TwistStamped, "/sim/bot_twist", self.on_twist, 50)
+        node.create_subscription(String, "/sim/bot_phase", self.on_phase, 50)
+        self._truth_sub: Any = None
+
+    def attach_launch_truth(self) -> None:
+        """Subscribe to /sim/launch_truth with whatever type the world advertises (read by field name)."""
+        if self._truth_sub is not None:
+            return
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+
+        from speer_common.ros_recorder import message_class
+
+        for topic, types in self.node.get_topic_names_and_types():
+            if topic == "/sim/launch_truth" and types:
+                qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                self._truth_sub = self.node.create_subscription(message_class(types[0]), topic, self.on_launch, qos)
+
+    def on_launch(self, msg: Any) -> None:
+        self.launch = msg_to_dict(msg)
+
+    def on_twist(self, msg: Any) -> None:
+        self._twist = msg
+
+    def on_phase(self, msg: Any) -> None:
+        self.phase = msg.data
+
+    def on_pose(self, msg: Any) -> None:
+        tw = self._twist
+        if tw is None or self.phase not in ("flying", "landed"):
+            return
+        p, v = msg.pose.position, tw.twist.linear
+        sample = (stamp_s(msg.header.stamp), p.x, p.y, p.z, v.x, v.y, v.z)
+        if self.phase == "flying":
+            self.trajectory.append(sample)
+        elif not self.touchdown:
+            last = self.trajectory[-1] if self.trajectory else sample
+            self.touchdown = {
+                "t_s": last[0],
+                "x_m": p.x,
+                "y_m": p.y,
+                "z_m": p.z,
+                "speed_mps": math.sqrt(last[4] ** 2 + last[5] ** 2 + last[6] ** 2),
+                "source": "pose",
+            }
+
+
+def run_mission(opts: MissionOptions) -> dict[str, Any]:
+    """Run the mission end to end and return the report (also written to out_dir/report.json)."""
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from speer_msgs.action import LaunchBot
+
+    from speer_common.ros_recorder import TopicRecorder
+    from speer_sim.campaign import mission_report
+
+    out = opts.out_dir
+    try:
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        recorder = McapRecorder(out / "mission.mcap")
+    except (OSError, RecordingError) as exc:
+        raise MissionError(f"cannot write to {out}: {exc}") from exc
+    progress = opts.progress or sys.stderr
+    domain = isolate()
+    procs = Processes(out / "logs")
+    wall0 = time.monotonic()
+    rclpy.init(args=[])
+    node = Node("mission_operator", parameter_overrides=[Parameter("use_sim_time", value=True)])
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    truth = TruthCollector(node)
+    topic_rec = TopicRecorder(node, recorder)
+    live = None
+    result_dict: dict[str, Any] = {}
+    try:
+        if opts.live:
+            from speer_sim.campaign.live_view import LiveView
+
+            live = LiveView(node, opts.live_port)
+            print(f"[sim] live view: connect Foxglove to ws://127.0.0.1:{opts.live_port}", file=progress, flush=True)
+        start_graph(opts, procs)
+        print(
+            f"[sim] domain {domain}: sim_world, launcher (composed), bot started; logs in {out / 'logs'}",
+            file=progress,
+            flush=True,
+        )
+        client = ActionClient(node, LaunchBot, "/launcher/sequencer/launch_bot")
+        deadline = time.monotonic() + opts.start_timeout_s
+        while not client.server_is_ready():
+            dead = procs.dead()
+            if dead:
+                name = next(iter(dead))
+                raise MissionError(f"{name} exited with status {dead[name]} at start: {procs.tail(name)}")
+            if time.monotonic() > deadline:
+                raise MissionError(
+                    f"the launcher graph did not come up within {opts.start_timeout_s:.0f} s "
+                    f"(no /launcher/sequencer/launch_bot); see {out / 'logs'}"
+                )
+            ex.spin_once(timeout_sec=0.1)
+            truth.attach_launch_truth()
+        goal = LaunchBot.Goal()
+        goal.exclude_site_ids = list(opts.exclude_site_ids)
+
+        def on_feedback(fb: Any) -> None:
+            f = fb.feedback
+            print(
+                f"[sim] {time.monotonic() - wall0:6.1f} s  {f.step_index + 1:2d}/{f.step_count} {f.step}: {f.detail}",
+                file=progress,
+                flush=True,
+            )
+
+        send = client.send_goal_async(goal, feedback_callback=on_feedback)
+        _spin_until(ex, send.done, opts.mission_timeout_s, "the sequencer to accept the goal", procs, truth)
+        handle = send.result()
+        if not handle.accepted:
+            raise MissionError("the sequencer rejected the launch_bot goal (another mission running?)")
+        res_future = handle.get_result_async()
+        _spin_until(ex, res_future.done, opts.mission_timeout_s, "the mission to finish", procs, truth)
+        result = res_future.result().result
+        result_dict = {
+            "outcome": result.outcome,
+            "failed_step": result.failed_step,
+            "message": result.message,
+            "success": result.success,
+        }
+        try:
+            result_dict["record"] = json.loads(result.record_json) if result.record_json else {}
+        except json.JSONDecodeError:
+            result_dict["record"] = {}
+        if result_dict["record"].get("released"):
+            # let the world finish the flight and the link finish its files (sim time)
+            t_end = node.get_clock().now().nanoseconds * 1e-9 + opts.settle_s
+            _spin_until(
+                ex,
+                lambda: bool(truth.touchdown) and node.get_clock().now().nanoseconds * 1e-9 >= t_end,
+                opts.mission_timeout_s,
+                "touchdown truth",
+                procs,
+                truth,
+                fail=False,
+            )
+    finally:
+        topic_rec.stop()
+        recorder.close()
+        if live is not None:
+            live.stop()
+        procs.stop()
+        ex.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    files = {
+        "recording": str(out / "mission.mcap"),
+        "report": str(out / "report.json"),
+        "plot": str(out / "trajectory.png"),
+        "logs": str(out / "logs"),
+    }
+    truth_d: dict[str, Any] = {
+        "launch": truth.launch,
+        "touchdown": truth.touchdown,
+        "telemetry_complete": _telemetry_complete(result_dict),
+    }
+    rep = mission_report.build_report(result_dict, truth_d, files)
+    mission_report.plot_trajectory(
+        out / "trajectory.png", truth.trajectory, rep.get("site") or {}, rep.get("plan") or {}
+    )
+    rep["wall_time_s"] = round(time.monotonic() - wall0, 2)
+    rep["recorded_topics"] = dict(sorted(recorder.counts.items()))
+    (out / "report.json").write_text(json.dumps(rep, indent=2, default=str))
+    return rep
+
+
+def _telemetry_complete(result: dict[str, Any]) -> bool:
+    track = (result.get("record") or {}).get("track") or {}
+    return bool(track) and bool(track.get("telemetry_complete", track.get("packets_lost", 1) == 0))
+
+
+def _spin_until(
+    ex: Any, done: Any, timeout_s: float, what: str, procs: Processes, truth: TruthCollector, fail: bool = True
+) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        dead = procs.dead()
+        if dead:
+            name = next(iter(dead))
+            raise MissionError(f"{name} exited with status {dead[name]} while waiting for {what}: {procs.tail(name)}")
+        if time.monotonic() > deadline:
+            if fail:
+                raise MissionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            return
+        ex.spin_once(timeout_sec=0.05)
+        truth.attach_launch_truth()
