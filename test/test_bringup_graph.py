@@ -36,7 +36,9 @@ def test_shipped_graph_names_every_launcher_executable(repo: Path) -> None:
 
     g = load_graph(repo / "config" / "bringup.yaml")
     setup = (repo / "setup.py").read_text()
-    nodes = ast.literal_eval(setup[setup.index("NODES = {") + len("NODES = ") : setup.index("}", setup.index("NODES = {")) + 1])
+    nodes = ast.literal_eval(
+        setup[setup.index("NODES = {") + len("NODES = ") : setup.index("}", setup.index("NODES = {")) + 1]
+    )
     for entry in g.nodes:
         assert entry.executable in nodes, entry.executable
         module = entry.cls.split(":")[0]
@@ -71,7 +73,9 @@ def test_backend_override_and_ros_args(tmp_path: Path) -> None:
         (": : :", {}, "not valid YAML"),
     ],
 )
-def test_malformed_graph_is_refused_with_the_reason(tmp_path: Path, text: str, overrides: dict[str, str], words: str) -> None:
+def test_malformed_graph_is_refused_with_the_reason(
+    tmp_path: Path, text: str, overrides: dict[str, str], words: str
+) -> None:
     with pytest.raises(GraphError, match=words):
         load_graph(write(tmp_path, text), overrides)
 

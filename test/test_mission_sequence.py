@@ -129,8 +129,14 @@ def test_a_failure_before_release_aborts_at_that_step_and_leaves_everything_safe
 
 
 def test_an_infeasible_plan_is_refused_before_anything_moves() -> None:
-    bad = Plan(0, False, "impulse needed 17.70 N*s > available 16.84 N*s (motor D12)", *([math.nan] * 3),
-               (math.nan, math.nan), *([math.nan] * 6))
+    bad = Plan(
+        0,
+        False,
+        "impulse needed 17.70 N*s > available 16.84 N*s (motor D12)",
+        *([math.nan] * 3),
+        (math.nan, math.nan),
+        *([math.nan] * 6),
+    )
     fake = FakeLauncher(solve=bad)
     res = run(fake)
     assert res.outcome == "refused" and res.failed_step == "solve" and "17.70" in res.reason

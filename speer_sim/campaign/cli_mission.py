@@ -77,6 +77,7 @@ def refused(args: argparse.Namespace, reason: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from speer_common.errors import StartupError
     from speer_sim.campaign.mission_report import render_text
     from speer_sim.campaign.mission_runner import MissionError, MissionOptions, run_mission
     from speer_sim.world import scenario
@@ -104,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             mission_timeout_s=args.timeout,
         )
         rep: dict[str, Any] = run_mission(opts)
-    except (MissionError, ValueError) as exc:
+    except (MissionError, StartupError, ValueError) as exc:
         return refused(args, str(exc))
     print(json.dumps(rep, indent=2, default=str) if args.json else render_text(rep))
     return {"landed": 0, "refused": 2}.get(rep["outcome"], 1)
