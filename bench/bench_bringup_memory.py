@@ -19,8 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from speer_common.ros_env import isolate  # noqa: E402
-from speer_launcher.bringup.graph import load_graph  # noqa: E402
+from speer_common.ros_env import isolate
+from speer_launcher.bringup.graph import load_graph
 
 
 def rss_mb(pid: int) -> float:
