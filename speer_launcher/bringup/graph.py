@@ -45,8 +45,13 @@ class Graph:
 ENTRY_KEYS = {"class", "executable", "backend", "params_file", "parameters", "enabled"}
 
 
-def load_graph(path: str | Path | None = None, backends: dict[str, str] | None = None) -> Graph:
-    """Read the bring-up file; `backends` overrides per-node backends (name -> backend)."""
+def load_graph(
+    path: str | Path | None = None,
+    backends: dict[str, str] | None = None,
+    params: dict[str, dict[str, Any]] | None = None,
+) -> Graph:
+    """Read the bring-up file; `backends` overrides per-node backends (name -> backend), `params`
+    adds or overrides per-node parameters (name -> {key: value})."""
     p = Path(path) if path else config_dir() / "bringup.yaml"
     try:
         data = yaml.safe_load(p.read_text())
@@ -57,9 +62,10 @@ def load_graph(path: str | Path | None = None, backends: dict[str, str] | None =
     if not isinstance(data, dict) or not isinstance(data.get("nodes"), dict):
         raise GraphError(f"bring-up file {p}: needs a 'nodes:' mapping")
     backends = dict(backends or {})
-    unknown = set(backends) - set(data["nodes"])
+    params = dict(params or {})
+    unknown = (set(backends) | set(params)) - set(data["nodes"])
     if unknown:
-        raise GraphError(f"backend override for unknown node(s) {sorted(unknown)}; nodes: {', '.join(data['nodes'])}")
+        raise GraphError(f"override for unknown node(s) {sorted(unknown)}; nodes: {', '.join(data['nodes'])}")
     entries = []
     for name, raw in data["nodes"].items():
         if not isinstance(raw, dict):
@@ -74,8 +80,8 @@ def load_graph(path: str | Path | None = None, backends: dict[str, str] | None =
                 raise GraphError(
                     f"bring-up file {p}: node {name!r} needs '{key}'" + (" as module:Class" if key == "class" else "")
                 )
-        params = raw.get("parameters") or {}
-        if not isinstance(params, dict):
+        node_params = raw.get("parameters") or {}
+        if not isinstance(node_params, dict):
             raise GraphError(f"bring-up file {p}: node {name!r} parameters must be a mapping")
         entries.append(
             NodeEntry(
@@ -84,7 +90,7 @@ def load_graph(path: str | Path | None = None, backends: dict[str, str] | None =
                 executable=raw["executable"],
                 backend=str(backends.get(name, raw.get("backend", "")) or ""),
                 params_file=str(raw.get("params_file", "") or ""),
-                parameters=dict(params),
+                parameters={**node_params, **params.get(name, {})},
             )
         )
     threads = data.get("executor_threads", 8)

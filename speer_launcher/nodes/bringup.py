@@ -39,6 +39,14 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
         metavar="NODE=BACKEND",
         help="override one node's backend, e.g. -b rangefinder=sf11_serial",
     )
+    ap.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE.KEY=VALUE",
+        help="set one node's parameter, e.g. -p trajectory_solver.scenario=test_pit_40m",
+    )
     ap.add_argument("--use-sim-time", action="store_true", help="all nodes on /clock (simulated world)")
     ap.add_argument("--separate", action="store_true", help="one process per node instead of one composed process")
     return ap.parse_args(list(argv))
@@ -51,6 +59,20 @@ def backend_overrides(items: Sequence[str]) -> dict[str, str]:
         if not sep or not name or not backend:
             raise GraphError(f"backend override {item!r} must be NODE=BACKEND")
         out[name] = backend
+    return out
+
+
+def param_overrides(items: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """NODE.KEY=VALUE items (VALUE parsed as YAML) -> {node: {key: value}}."""
+    import yaml
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        target, sep, value = item.partition("=")
+        node, dot, key = target.partition(".")
+        if not sep or not dot or not node or not key:
+            raise GraphError(f"parameter override {item!r} must be NODE.KEY=VALUE")
+        out.setdefault(node, {})[key] = yaml.safe_load(value) if value else ""
     return out
 
 
@@ -161,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         raw = raw[: raw.index("--ros-args")]
     args = parse_args(raw)
     try:
-        graph = load_graph(args.config or None, backend_overrides(args.backend))
+        graph = load_graph(args.config or None, backend_overrides(args.backend), param_overrides(args.param))
     except GraphError as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2

@@ -39,6 +39,7 @@ class MissionOptions:
     bot_backends: dict[str, str] = field(default_factory=dict)
     world_params: dict[str, Any] = field(default_factory=dict)
     bringup_config: str = ""
+    launcher_params: dict[str, Any] = field(default_factory=dict)  # "node.key" -> value
     live: bool = False
     live_port: int = 8765
     start_timeout_s: float = 60.0  # wall s for the graph to come up
@@ -115,6 +116,11 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
         bringup += ["--config", opts.bringup_config]
     for node, backend in opts.backends.items():
         bringup += ["-b", f"{node}={backend}"]
+    # the launcher's own view of the pit (its map) is the scenario's; the world plays the truth
+    for node, key in (("trajectory_solver", "scenario"),):
+        bringup += ["-p", f"{node}.{key}={opts.scenario}"]
+    for node_key, value in opts.launcher_params.items():
+        bringup += ["-p", f"{node_key}={value}"]
     procs.start("launcher", bringup)
     bot = [_exe("bot_node"), "--ros-args", "-r", "__ns:=/bot", *_p("use_sim_time", True)]
     for k, v in opts.bot_backends.items():
