@@ -6,11 +6,11 @@ ROS interface (names relative to /launcher unless absolute):
   record as JSON. Cancelling the goal is the operator abort. One mission at a time (a second goal
   is rejected).
 - topic `sequencer/status` (speer_msgs/LauncherStatus) at 2 Hz and on every step.
-- clients: `site_selector/select_site`, `rangefinder/measure`, `trajectory_solver/solve`,
-  `ground_link/upload_plan`, `ground_link/arm`, `ground_link/trim`, `aim/set_elevation`,
-  `aim/release`, `aim/close_latch`, actions `preload/preload`, `spin/spin_up`, services
-  `preload/detension`, `spin/stop`; topics `exit_speed`, `/bot/flight_state`, `/bot/telemetry`,
-  `/bot/imu`.
+- clients: `site_selector/select_site`, `rangefinder/measure`, `solve` (trajectory solver),
+  `ground_link_node/upload_plan`, `ground_link_node/arm`, `ground_link_node/trim`,
+  `aim/set_elevation` (then `aim_state.at_target`), `aim/release`, `aim/close_latch`, actions
+  `preload/preload` and `spin/spin_up` (closed on the bot's gyro), services `preload/detension`,
+  `spin/stop`; topics `exit_speed`, `/bot/flight_state`, `/bot/telemetry`, `/bot/imu`.
 The steps, their checks and the abort rules are the pure core speer_launcher/mission/sequence.py;
 this node only turns each step into its service/action call with the step's timeout (node clock,
 so sim time in simulation) and polls the operator's cancel while it waits. Runs on a
@@ -125,6 +125,7 @@ class RosPorts:
         self.plan_counter = 0
         self.trim_counter = 0
         self.release_time_s = math.nan
+        self.site_id = 0
 
     # --- waiting --------------------------------------------------------------------------------
     def now(self) -> float:
@@ -215,9 +216,10 @@ class RosPorts:
         msg.position.x = reading.mean_m * math.cos(msg.elevation_rad)
         msg.position.z = reading.mean_m * math.sin(msg.elevation_rad)
         req = SolveLaunch.Request(site=msg, auto_angle=True, commit=True)
-        res = self.call("trajectory_solver/solve", SolveLaunch, req, timeout_s)
+        res = self.call("solve", SolveLaunch, req, timeout_s)
         if not res.solution.feasible:
             return plan_from_msg(res.solution, 0)
+        self.site_id = int(res.solution.site_id)
         if not res.success or not res.committed:
             raise StepError(f"solver did not commit the plan: {res.message}")
         self.plan_counter += 1
@@ -226,22 +228,34 @@ class RosPorts:
     def upload_plan(self, plan: Plan, timeout_s: float) -> str:
         from speer_msgs.srv import UploadPlan
 
-        req = UploadPlan.Request()
+        req = UploadPlan.Request(timeout_s=float(timeout_s))
         req.plan = self.node.ignition_plan(plan)
-        res = self.call("ground_link/upload_plan", UploadPlan, req, timeout_s)
+        res = self.call("ground_link_node/upload_plan", UploadPlan, req, timeout_s + 1.0)
         if not res.accepted:
             raise StepError(f"the bot refused the plan: {res.message}")
-        return str(getattr(res, "checksum", "") or res.message)
+        if not res.plan_checksum or res.plan_checksum != res.expected_checksum:
+            raise StepError(
+                f"plan checksum mismatch: the bot holds {res.plan_checksum or '(none)'}, "
+                f"the launcher sent {res.expected_checksum or '(unknown)'}"
+            )
+        return str(res.plan_checksum)[:16]
 
     def aim(self, plan: Plan, timeout_s: float) -> float:
-        from speer_msgs.srv import SetElevation
+        from speer_msgs.srv import SetAngle
 
-        res = self.call(
-            "aim/set_elevation", SetElevation, SetElevation.Request(elevation_rad=plan.launch_angle_rad), timeout_s
-        )
+        node = self.node
+        node.aim_state = None
+        res = self.call("aim/set_elevation", SetAngle, SetAngle.Request(angle_rad=plan.launch_angle_rad), timeout_s)
         if not res.success:
             raise StepError(f"aim: {res.message}")
-        return float(res.elevation_rad)
+        tol = float(node.params["elevation_tolerance_rad"])
+
+        def settled() -> bool:
+            s = node.aim_state
+            return s is not None and bool(s.at_target) and abs(s.target_elevation_rad - plan.launch_angle_rad) <= tol
+
+        self.wait(settled, timeout_s, "the elevation servo to settle (aim_state.at_target)")
+        return float(node.aim_state.elevation_rad)
 
     def preload(self, plan: Plan, timeout_s: float) -> float:
         from speer_msgs.action import Preload
@@ -278,29 +292,31 @@ class RosPorts:
 
         goal = SpinUp.Goal()
         goal.target_radps = [float(w) for w in plan.wheel_speeds_radps]
-        goal.tolerance_radps = 0.0
         goal.timeout_s = float(timeout_s)
-        if hasattr(goal, "use_bot_rate"):
-            goal.use_bot_rate = True
+        goal.use_body_rate = True  # calibrate the bot's gyro at rest, then close on its body rate
+        goal.require_body_rate = True  # without the bot's rate the slip is unmeasured: abort, never guess
         res = self.goal("spin/spin_up", SpinUp, goal, timeout_s + 1.0)
         if not res.success:
             raise StepError(f"spin-up: {res.message}")
+        self.node.spin_result = res
+        # the gyro loop moves the setpoints off the nominal speeds to remove slip: check those held
         return float(res.achieved_radps[0]), float(res.achieved_radps[1])
 
     def arm(self, plan: Plan, timeout_s: float) -> None:
         from speer_msgs.srv import ArmBot
 
-        res = self.call("ground_link/arm", ArmBot, ArmBot.Request(arm=True, plan_id=plan.plan_id), timeout_s)
+        req = ArmBot.Request(arm=True, plan_id=plan.plan_id, timeout_s=float(timeout_s))
+        res = self.call("ground_link_node/arm", ArmBot, req, timeout_s + 1.0)
         if not res.accepted:
             raise StepError(f"the bot did not arm: {res.message}")
 
     def release(self, timeout_s: float) -> float:
-        from std_srvs.srv import Trigger
+        from speer_msgs.srv import Release
 
-        res = self.call("aim/release", Trigger, Trigger.Request(), timeout_s)
+        res = self.call("aim/release", Release, Release.Request(expected_site_id=self.site_id), timeout_s)
         if not res.success:
-            raise StepError(f"release: {res.message}")
-        self.release_time_s = self.now()
+            raise StepError(f"release refused: {res.message}")
+        self.release_time_s = float(res.release_stamp.sec) + 1e-9 * float(res.release_stamp.nanosec)
         return self.release_time_s
 
     def exit_speed(self, plan: Plan, timeout_s: float) -> ExitSpeedReading:
@@ -346,7 +362,9 @@ class RosPorts:
             sigma_s=r.sigma_s,
         )
         trim.stamp = node.get_clock().now().to_msg()
-        res = self.call("ground_link/trim", SendTrim, SendTrim.Request(trim=trim), timeout_s)
+        res = self.call(
+            "ground_link_node/trim", SendTrim, SendTrim.Request(trim=trim, timeout_s=timeout_s), timeout_s + 1.0
+        )
         return TrimResult(True, bool(res.accepted), r.trim_s, r.ignition_time_s, str(res.message))
 
     def track(self, plan: Plan, timeout_s: float) -> TrackResult:
@@ -398,7 +416,9 @@ class RosPorts:
     def disarm(self) -> str:
         from speer_msgs.srv import ArmBot
 
-        return self._safe_call("bot disarmed", "ground_link/arm", ArmBot, ArmBot.Request(arm=False), 10.0)
+        return self._safe_call(
+            "bot disarmed", "ground_link_node/arm", ArmBot, ArmBot.Request(arm=False, timeout_s=5.0), 10.0
+        )
 
     def close_latch(self) -> str:
         from std_srvs.srv import Trigger
@@ -411,7 +431,7 @@ class SequencerNode(Node):
         super().__init__("sequencer", **kwargs)
         from sensor_msgs.msg import Imu
         from speer_msgs.action import LaunchBot
-        from speer_msgs.msg import BotFlightState, BotTelemetry, ExitSpeed, LauncherStatus
+        from speer_msgs.msg import AimState, BotFlightState, BotTelemetry, ExitSpeed, LauncherStatus
 
         self.params = declare(self, PARAMS)
         try:
@@ -427,6 +447,8 @@ class SequencerNode(Node):
         self.goal_hint: Any = None
         self.exit_reading: tuple[float, Any] | None = None
         self.bot_state: Any = None
+        self.aim_state: Any = None
+        self.spin_result: Any = None
         self.gyro: deque[tuple[float, float, float]] = deque(maxlen=20000)
         self.telemetry_count = 0
         self.telemetry_lost = 0
@@ -442,6 +464,7 @@ class SequencerNode(Node):
         )
         self.create_subscription(BotTelemetry, "/bot/telemetry", self.on_telemetry, 50, callback_group=self.cb_group)
         self.create_subscription(Imu, "/bot/imu", self.on_imu, 200, callback_group=self.cb_group)
+        self.create_subscription(AimState, "aim_state", self.on_aim_state, 10, callback_group=self.cb_group)
         self.action = ActionServer(
             self,
             LaunchBot,
@@ -474,30 +497,30 @@ class SequencerNode(Node):
         )
 
     def ignition_plan(self, plan: Plan) -> Any:
-        """The bot's IgnitionPlan from the committed solution (only fields the message defines)."""
+        """The bot's IgnitionPlan from the committed solution, by the shared rule
+        (speer_common/ignition_plan.py: the bot-side thresholds derived from the plan)."""
+        import dataclasses
+
         from speer_msgs.msg import IgnitionPlan
 
+        from speer_common.ignition_plan import PlanError, from_solution_json
+
+        try:
+            ip = from_solution_json(dataclasses.asdict(solution_from_msg(plan.msg)), plan.plan_id)
+        except PlanError as exc:
+            raise StepError(f"the plan cannot be flown by the bot: {exc}") from exc
         msg = IgnitionPlan()
-        sol = plan.msg
-        values = {
-            "plan_id": plan.plan_id,
-            "ignition_time_s": plan.ignition_time_s,
-            "nominal_launch_speed_mps": plan.launch_speed_mps,
-            "burn_time_s": plan.burn_time_s,
-            "expected_spin_rate_radps": abs(plan.spin_rate_radps),
-            "launch_speed_mps": plan.launch_speed_mps,
-            "coast_time_s": float(sol.coast_time_s),
-            "max_coast_time_s": float(sol.coast_time_s),
-        }
-        for key, value in values.items():
-            if hasattr(msg, key):
-                setattr(msg, key, type(getattr(msg, key))(value))
+        for key, value in ip.to_dict().items():
+            setattr(msg, key, value)
         return msg
 
     # --- subscriptions ---------------------------------------------------------------------------
     def on_exit_speed(self, msg: Any) -> None:
         t = float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
         self.exit_reading = (t, msg)
+
+    def on_aim_state(self, msg: Any) -> None:
+        self.aim_state = msg
 
     def on_bot_state(self, msg: Any) -> None:
         self.bot_state = msg
