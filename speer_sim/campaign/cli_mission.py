@@ -58,7 +58,7 @@ def _pairs(items: list[str], what: str) -> dict[str, Any]:
 
 
 def refused(args: argparse.Namespace, reason: str) -> int:
-    rep = {
+    rep: dict[str, Any] = {
         "outcome": "refused",
         "reason": reason,
         "touchdown_speed_mps": None,
