@@ -30,13 +30,13 @@ from typing import Any
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from speer_common.trim import TrimPolicy
 
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
 from speer_common.motor import load_motor
 from speer_common.params import ParamSpec, declare
 from speer_common.paths import config_dir
+from speer_common.trim import TrimPolicy
 from speer_launcher.mission.convert import plan_from_msg, record_dict, site_from_msg, solution_from_msg
 from speer_launcher.mission.ports import (
     ExitSpeedReading,
@@ -375,10 +375,16 @@ class RosPorts:
             return s is not None and (int(s.state) in LANDED_STATES or int(s.state) in FINAL_BAD_STATES)
 
         self.wait(final, timeout_s, "the bot to report its landing (/bot/flight_state)")
+        # after landing the link repairs its gaps: wait for every APID to report nothing missing
         settle = float(node.params["settle_after_landing_s"])
-        t_end = self.now() + settle
+        t_min, t_max = self.now() + settle, self.now() + 5.0 * settle + 5.0
         event = threading.Event()
-        while self.now() < t_end and not self.cancelled():
+        while not self.cancelled():
+            now = self.now()
+            with node.lock:
+                repaired = node.telemetry_count > 0 and node.telemetry_lost == 0
+            if now >= t_max or (now >= t_min and repaired):
+                break
             event.wait(0.02)
         s = node.bot_state
         state = STATE_NAMES.get(int(s.state), str(s.state))
@@ -452,6 +458,7 @@ class SequencerNode(Node):
         self.gyro: deque[tuple[float, float, float]] = deque(maxlen=20000)
         self.telemetry_count = 0
         self.telemetry_lost = 0
+        self.telemetry_missing: dict[int, int] = {}
         self.launches = 0
         self.aborts = 0
         self.step = ""
@@ -527,7 +534,8 @@ class SequencerNode(Node):
     def on_telemetry(self, msg: Any) -> None:
         with self.lock:
             self.telemetry_count += 1
-            self.telemetry_lost = max(self.telemetry_lost, int(msg.packets_lost))
+            self.telemetry_missing[int(msg.apid)] = int(msg.packets_lost)  # still missing now, per APID
+            self.telemetry_lost = sum(self.telemetry_missing.values())
 
     def on_imu(self, msg: Any) -> None:
         w = msg.angular_velocity

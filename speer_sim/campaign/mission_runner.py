@@ -161,6 +161,10 @@ class TruthCollector:
         node.create_subscription(PoseStamped, "/sim/bot_pose", self.on_pose, 50)
         node.create_subscription(TwistStamped, "/sim/bot_twist", self.on_twist, 50)
         node.create_subscription(String, "/sim/bot_phase", self.on_phase, 50)
+        from sensor_msgs.msg import Image
+
+        self.overlay: Any = None
+        node.create_subscription(Image, "/launcher/site_overlay", self.on_overlay, 2)
         self._truth_sub: Any = None
 
     def attach_launch_truth(self) -> None:
@@ -175,6 +179,26 @@ class TruthCollector:
             if topic == "/sim/launch_truth" and types:
                 qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
                 self._truth_sub = self.node.create_subscription(message_class(types[0]), topic, self.on_launch, qos)
+
+    def on_overlay(self, msg: Any) -> None:
+        self.overlay = msg
+
+    def save_overlay(self, path: Path) -> bool:
+        """The site selector's last overlay image as PNG (candidates, rejects, the choice)."""
+        msg = self.overlay
+        if msg is None:
+            return False
+        import cv2
+        import numpy as np
+
+        channels = {"bgr8": 3, "rgb8": 3, "mono8": 1}.get(msg.encoding)
+        if channels is None:
+            return False
+        img = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(msg.height, msg.step)[:, : msg.width * channels]
+        img = img.reshape(msg.height, msg.width, channels) if channels == 3 else img.reshape(msg.height, msg.width)
+        if msg.encoding == "rgb8":
+            img = img[:, :, ::-1]
+        return bool(cv2.imwrite(str(path), img))
 
     def on_launch(self, msg: Any) -> None:
         self.launch = msg_to_dict(msg)
@@ -317,6 +341,8 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
         "plot": str(out / "trajectory.png"),
         "logs": str(out / "logs"),
     }
+    if truth.save_overlay(out / "site_overlay.png"):
+        files["site_overlay"] = str(out / "site_overlay.png")
     truth_d: dict[str, Any] = {
         "launch": truth.launch,
         "touchdown": truth.touchdown,
