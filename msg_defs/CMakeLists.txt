@@ -30,6 +30,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/UploadPlan.srv"
   "srv/ArmBot.srv"
   "srv/RayCast.srv"
+  "srv/SetElevation.srv"
+  "srv/SetTilt.srv"
   "action/Preload.action"
   "action/SpinUp.action"
   "action/LaunchBot.action"
