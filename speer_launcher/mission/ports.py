@@ -46,6 +46,7 @@ class RangeReading:
     stddev_m: float
     count: int
     age_s: float = 0.0
+    point: tuple[float, float, float] | None = None  # m, launch frame: where the beam met the ground
 
 
 @dataclass(frozen=True)

@@ -199,22 +199,31 @@ class RosPorts:
         return site_from_msg(res.site, res.message)
 
     def measure_range(self, site: Site, timeout_s: float) -> RangeReading:
+        """Point the beam at the chosen site and average N readings: the range the plan uses."""
         from speer_msgs.srv import MeasureRange
 
         n = int(self.node.params["range_samples"])
-        req = MeasureRange.Request(samples=n, timeout_s=float(timeout_s))
-        res = self.call("rangefinder/measure", MeasureRange, req, timeout_s)
+        req = MeasureRange.Request(
+            samples=n,
+            timeout_s=float(timeout_s),
+            point=True,
+            azimuth_rad=site.azimuth_rad,
+            elevation_rad=site.elevation_rad,
+            expected_range_m=site.range_m,
+        )
+        res = self.call("rangefinder/measure", MeasureRange, req, timeout_s + 1.0)
         if not res.success:
             raise StepError(f"rangefinder: {res.message}")
-        return RangeReading(float(res.mean_m), float(res.stddev_m), int(res.count))
+        p = res.point
+        return RangeReading(float(res.mean_m), float(res.stddev_m), int(res.count), point=(p.x, p.y, p.z))
 
     def solve(self, site: Site, reading: RangeReading, timeout_s: float) -> Plan:
         from speer_msgs.srv import SolveLaunch
 
         msg = site.msg
         msg.range_m, msg.range_stddev_m = reading.mean_m, reading.stddev_m
-        msg.position.x = reading.mean_m * math.cos(msg.elevation_rad)
-        msg.position.z = reading.mean_m * math.sin(msg.elevation_rad)
+        if reading.point is not None:  # the measured point, through the sensor head's pose
+            msg.position.x, msg.position.y, msg.position.z = reading.point
         req = SolveLaunch.Request(site=msg, auto_angle=True, commit=True)
         res = self.call("solve", SolveLaunch, req, timeout_s)
         if not res.solution.feasible:

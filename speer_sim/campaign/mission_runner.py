@@ -117,7 +117,7 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
     for node, backend in opts.backends.items():
         bringup += ["-b", f"{node}={backend}"]
     # the launcher's own view of the pit (its map) is the scenario's; the world plays the truth
-    for node, key in (("trajectory_solver", "scenario"),):
+    for node, key in (("trajectory_solver", "scenario"), ("site_selector", "scenario")):
         bringup += ["-p", f"{node}.{key}={opts.scenario}"]
     for node_key, value in opts.launcher_params.items():
         bringup += ["-p", f"{node_key}={value}"]
