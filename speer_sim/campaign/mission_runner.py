@@ -100,6 +100,21 @@ class Processes:
             log.close()
 
 
+def free_udp_ports(n: int) -> list[int]:
+    """n distinct free UDP ports on loopback (the link of this run, never another run's)."""
+    import socket
+
+    socks, ports = [], []
+    for _ in range(n):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        socks.append(s)
+        ports.append(int(s.getsockname()[1]))
+    for s in socks:
+        s.close()
+    return ports
+
+
 def start_graph(opts: MissionOptions, procs: Processes) -> None:
     world = [
         _exe("sim_world_node"),
@@ -119,10 +134,30 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
     # the launcher's own view of the pit (its map) is the scenario's; the world plays the truth
     for node, key in (("trajectory_solver", "scenario"), ("site_selector", "scenario")):
         bringup += ["-p", f"{node}.{key}={opts.scenario}"]
-    for node_key, value in opts.launcher_params.items():
+    ground_port, bot_port = free_udp_ports(2)
+    link = {
+        "ground_link.bind_host": "127.0.0.1",
+        "ground_link.bind_port": ground_port,
+        "ground_link.bot_host": "127.0.0.1",
+        "ground_link.bot_port": bot_port,
+        "ground_link.download_dir": str(opts.out_dir / "downlink"),
+    }
+    for node_key, value in {**link, **opts.launcher_params}.items():
         bringup += ["-p", f"{node_key}={value}"]
     procs.start("launcher", bringup)
-    bot = [_exe("bot_node"), "--ros-args", "-r", "__ns:=/bot", *_p("use_sim_time", True)]
+    bot = [
+        _exe("bot_node"),
+        "--ros-args",
+        "-r",
+        "__ns:=/bot",
+        *_p("use_sim_time", True),
+        *_p("link_bind_port", bot_port),
+        *_p("link_ground_host", "127.0.0.1"),
+        *_p("link_ground_port", ground_port),
+        *_p("store_dir", str(opts.out_dir / "bot_store")),
+        *_p("scenario", opts.scenario),
+        *_p("seed", opts.seed),
+    ]
     for k, v in opts.bot_backends.items():
         bot += _p(k, v)
     procs.start("bot", bot)
