@@ -24,7 +24,7 @@ ROS interface (names relative to the namespace; the sequencer uses the full name
 Angles -> pulses through per-servo calibration tables in config/aim.yaml (interpolated; the
 table is what was measured, so angles outside it are refused). Nothing moves at start: no servo
 gets a pulse before its service is called; the latch is taken as closed (it is spring-loaded).
-Backends: `sim` (sends EVENT_SET_ELEVATION / EVENT_RELEASE on `sim/actuator_events`) and
+Backends: `sim` (sends EVENT_SET_ELEVATION / EVENT_RELEASE on `/sim/actuator_events`, the world's topic) and
 `maestro_serial` (`port`, `baud`, `device`, channels). A lost device refuses every service with
 the reason (the latch command cannot have been sent) and is retried every `reconnect_period_s`.
 """
@@ -136,7 +136,7 @@ class AimNode(Node):
         maestro_speeds["latch"] = 0  # the latch opens as fast as it can
         if p["tilt_enabled"]:
             channels["tilt"] = p["tilt_channel"]
-        self.events = self.create_publisher(ActuatorEvent, "sim/actuator_events", 10) if p["backend"] == "sim" else None
+        self.events = self.create_publisher(ActuatorEvent, "/sim/actuator_events", 10) if p["backend"] == "sim" else None
         self.servos: AimServos = REGISTRY.create(
             p["backend"], speeds_s_per_s=speeds, send_event=self._send_event, port=p["port"], baud=p["baud"],
             device=p["device"], timeout_s=p["serial_timeout_s"], channels=channels, maestro_speeds=maestro_speeds,

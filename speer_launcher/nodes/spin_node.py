@@ -21,7 +21,7 @@ ROS interface (names relative to the namespace; the sequencer uses the full name
 - topic `wheel_state` (speer_msgs/WheelState, `state_rate_hz`), `/diagnostics`.
 - subscribes `imu_topic` (default `/bot/imu`, sensor_msgs/Imu: the bot's bias-corrected gyro in
   body axes, relayed by the ground link); samples are timed by their arrival on the node clock.
-- sim drive: publishes `sim/actuator_events` (EVENT_SET_WHEELS, the sim wheels' true speeds).
+- sim drive: publishes `/sim/actuator_events` (the world's topic) (EVENT_SET_WHEELS, the sim wheels' true speeds).
 
 Backends: `backend` = `sim` | `maestro_serial` (`port`, `baud`, `device`, `wheel_channels`);
 `feedback_backend` = `sim` | `gpiod` (`gpio_chip`, `feedback_lines`). Nothing moves at start:
@@ -152,7 +152,7 @@ class SpinNode(Node):
                 int(p["sim_seed"]), int(p["sim_feedback_lost_wheel"]),
             )
         if p["backend"] == "sim":
-            self.events = self.create_publisher(ActuatorEvent, "sim/actuator_events", 10)
+            self.events = self.create_publisher(ActuatorEvent, "/sim/actuator_events", 10)
         self.drive: WheelDrive = DRIVES.create(
             p["backend"], plant=self.plant, publish_wheels=self._publish_wheels, port=p["port"], baud=p["baud"],
             device=p["device"], channels=p["wheel_channels"], timeout_s=p["serial_timeout_s"],
