@@ -42,6 +42,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--bot", action="append", default=[], metavar="PARAM=VALUE", help="a bot_node parameter")
     p.add_argument("--exclude-site", action="append", type=int, default=[], help="a site id used before")
+    p.add_argument("--bots", type=int, default=1, help="a campaign: launch this many bots to distinct sites")
+    p.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NODE.KEY=VALUE",
+        help="a launcher node's parameter (config/bringup.yaml names), e.g. fault knobs",
+    )
     p.add_argument("--timeout", type=float, default=600.0, help="wall seconds for the whole mission")
 
 
@@ -102,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
             live=args.live,
             live_port=args.live_port,
             exclude_site_ids=list(args.exclude_site),
+            bots=args.bots,
+            launcher_params={k: v for k, v in (item.split("=", 1) for item in args.param if "=" in item)},
             mission_timeout_s=args.timeout,
         )
         rep: dict[str, Any] = run_mission(opts)

@@ -98,8 +98,10 @@ class LoopDraws:
 
 def _select(obj: Any, sl: slice) -> Any:
     """A dataclass of per-run arrays cut to the runs sl (ints and seeds kept)."""
-    vals = {f.name: (getattr(obj, f.name)[sl] if isinstance(getattr(obj, f.name), np.ndarray) else getattr(obj, f.name))
-            for f in fields(obj)}
+    vals = {
+        f.name: (getattr(obj, f.name)[sl] if isinstance(getattr(obj, f.name), np.ndarray) else getattr(obj, f.name))
+        for f in fields(obj)
+    }
     return type(obj)(**vals)
 
 
@@ -264,8 +266,9 @@ class Flown:
             elif not p.feasible:
                 key = re.sub(r"\d+(\.\d+)?", "#", p.reason.split(";")[0])[:80]
                 reasons[key] = reasons.get(key, 0) + 1
-        return cls(b.feasible, b.touchdown_speed_mps, b.landing_error_m, b.clock_error_s, b.result.p[:, :2].copy(),
-                   reasons)
+        return cls(
+            b.feasible, b.touchdown_speed_mps, b.landing_error_m, b.clock_error_s, b.result.p[:, :2].copy(), reasons
+        )
 
     @classmethod
     def concat(cls, parts: list[Flown]) -> Flown:
@@ -319,18 +322,21 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
     d = replace(d, imu_seed=int(rng.integers(2**31)))
     closed = task.loop == "closed"
     cfg_solver = task.closed_solver if closed else task.solver
-    plans = montecarlo.plan_all(sc, task.ranges, task.elevs, "finite", task.angle, 1, task.launcher, cfg_solver,
-                                task.bot)
+    plans = montecarlo.plan_all(
+        sc, task.ranges, task.elevs, "finite", task.angle, 1, task.launcher, cfg_solver, task.bot
+    )
     base: Flown | None = None
     if task.with_baseline:
-        raw = montecarlo.plan_all(sc, task.ranges, task.elevs, "impulsive", task.angle, 1, task.launcher, task.solver,
-                                  task.bot)
+        raw = montecarlo.plan_all(
+            sc, task.ranges, task.elevs, "impulsive", task.angle, 1, task.launcher, task.solver, task.bot
+        )
         base_plans = [baseline.realise(p) if p is not None else None for p in raw]
         base = Flown.of(montecarlo.fly_plans(sc, base_plans, d, truth, task.flight))
     lp = task.launcher
     r_bot = (task.bot or montecarlo.bot_params()).radius_m
-    spin_cfg = SpinLoopConfig(wheel_radius_m=lp.wheel_radius_m, bot_radius_m=r_bot,
-                              wheel_max_speed_radps=lp.wheel_max_speed_radps)
+    spin_cfg = SpinLoopConfig(
+        wheel_radius_m=lp.wheel_radius_m, bot_radius_m=r_bot, wheel_max_speed_radps=lp.wheel_max_speed_radps
+    )
     radii = (truth.bot.radius_m, truth.launcher.wheel_radius_m)
     spin_err = np.full(n, np.nan)
     refusals: dict[str, int] = {}
@@ -342,8 +348,17 @@ def run_chunk(task: ChunkTask) -> ChunkResult:
             continue
         w = p.wheel_speeds_radps
         if closed:
-            w, state = spin_up(p, (float(d.slip0[i]), float(d.slip1[i])), ld.gyro_bias_radps[i], ld.gyro_drift_radps[i],
-                               radii, spin_cfg, task.params, sc.noise, rng)
+            w, state = spin_up(
+                p,
+                (float(d.slip0[i]), float(d.slip1[i])),
+                ld.gyro_bias_radps[i],
+                ld.gyro_drift_radps[i],
+                radii,
+                spin_cfg,
+                task.params,
+                sc.noise,
+                rng,
+            )
             states[state] = states.get(state, 0) + 1
             p = replace(p, wheel_speeds_radps=w)
         lim = truth.launcher.wheel_max_speed_radps
@@ -398,21 +413,44 @@ def _exit_hook(
             th = float(st.launch_angle_rad[j])
             est: ExitSpeedEstimate
             if task.exit_speed == "light_gate":
-                edges = gate_edges(v_true, th, st.gravity_mps2, task.params.gate_spacing_m + float(ld.spacing_err_m[i]),
-                                   diameter, ld.jitter_s[i])
-                est = light_gate.estimate(edges, p.launch_speed_mps, gate_cfg, launch_angle_rad=p.launch_angle_rad,
-                                          gravity_mps2=st.gravity_mps2)
+                edges = gate_edges(
+                    v_true,
+                    th,
+                    st.gravity_mps2,
+                    task.params.gate_spacing_m + float(ld.spacing_err_m[i]),
+                    diameter,
+                    ld.jitter_s[i],
+                )
+                est = light_gate.estimate(
+                    edges,
+                    p.launch_speed_mps,
+                    gate_cfg,
+                    launch_angle_rad=p.launch_angle_rad,
+                    gravity_mps2=st.gravity_mps2,
+                )
             else:
-                est = bot_imu.estimate(tau[j], acc[j], p.launch_speed_mps, launch_angle_rad=p.launch_angle_rad,
-                                       gravity_mps2=st.gravity_mps2, config=imu_cfg)
+                est = bot_imu.estimate(
+                    tau[j],
+                    acc[j],
+                    p.launch_speed_mps,
+                    launch_angle_rad=p.launch_angle_rad,
+                    gravity_mps2=st.gravity_mps2,
+                    config=imu_cfg,
+                )
             if not est.valid:
                 k = _key(f"exit speed refused: {est.reason}")
                 refusals[k] = refusals.get(k, 0) + 1
                 trims[i] = 0.0
                 continue
             exit_err[i] = est.speed_mps - v_true
-            res = retime(p, est.speed_mps, task.params.decision_time_s, motor=sc.motor_file,
-                         exit_speed_sigma_mps=est.sigma_mps, policy=task.params.trim_policy)
+            res = retime(
+                p,
+                est.speed_mps,
+                task.params.decision_time_s,
+                motor=sc.motor_file,
+                exit_speed_sigma_mps=est.sigma_mps,
+                policy=task.params.trim_policy,
+            )
             if not res.accepted:
                 k = _key(f"trim refused: {res.reason}")
                 refusals[k] = refusals.get(k, 0) + 1
@@ -453,8 +491,9 @@ class CampaignResult:
     timing: BotTimingParams
 
 
-def _nominal_plan(sc: scenario.Scenario, angle: float | None, lp: LauncherParams, solver: SolverConfig | None,
-                  bot: BotParams | None) -> LaunchSolution | None:
+def _nominal_plan(
+    sc: scenario.Scenario, angle: float | None, lp: LauncherParams, solver: SolverConfig | None, bot: BotParams | None
+) -> LaunchSolution | None:
     x, _y, z = sc.target_point()
     o = sc.launcher_pose.rangefinder_offset_m
     ranges = np.array([math.dist((x, z), (o[0], o[2]))])
@@ -469,13 +508,21 @@ def exit_speed_sigma(sc: scenario.Scenario, plan: LaunchSolution, exit_speed: st
     nz = sc.noise
     if exit_speed == "light_gate":
         dt = params.gate_spacing_m / plan.launch_speed_mps
-        return plan.launch_speed_mps * math.hypot(nz.gate_spacing_m / params.gate_spacing_m,
-                                                  nz.gate_timestamp_jitter_s / dt)
+        return plan.launch_speed_mps * math.hypot(
+            nz.gate_spacing_m / params.gate_spacing_m, nz.gate_timestamp_jitter_s / dt
+        )
     tr = sc.truth
     comp = tr.compression_m(np.array([float(plan.stepper_target_microsteps)]))
     sp = tr.spring()  # the rated stroke: its friction and drag at the rated efficiency's loss scale
-    stroke = launch(sp, comp, plan.launch_angle_rad, tr.bot.mass_kg, sc.gravity_mps2,
-                    loss_scale=loss_scale_for(tr.launcher.spring_efficiency, sp), record_pulse=True)
+    stroke = launch(
+        sp,
+        comp,
+        plan.launch_angle_rad,
+        tr.bot.mass_kg,
+        sc.gravity_mps2,
+        loss_scale=loss_scale_for(tr.launcher.spring_efficiency, sp),
+        record_pulse=True,
+    )
     dt = 1.0 / sc.bot_timing.odr_hz
     tau = (0.5 + np.arange(-4, math.ceil(float(stroke.stroke_time_s[0]) / dt) + 6)) * dt
     push = np.interp(tau, stroke.pulse_t_s, stroke.pulse_accel_mps2[0], left=0.0, right=0.0)
@@ -484,8 +531,13 @@ def exit_speed_sigma(sc: scenario.Scenario, plan: LaunchSolution, exit_speed: st
     f[tau >= stroke.stroke_time_s[0]] = 0.0
     f_b = quat_rotate(quat_conj(montecarlo.plan_loading_attitude(plan)), f)
     fs = ImuSpec().accel_full_scale_g * G0
-    est = bot_imu.estimate(tau, np.clip(f_b, -fs, fs), plan.launch_speed_mps, launch_angle_rad=plan.launch_angle_rad,
-                           gravity_mps2=sc.gravity_mps2)
+    est = bot_imu.estimate(
+        tau,
+        np.clip(f_b, -fs, fs),
+        plan.launch_speed_mps,
+        launch_angle_rad=plan.launch_angle_rad,
+        gravity_mps2=sc.gravity_mps2,
+    )
     return est.sigma_mps if est.valid else math.inf
 
 
@@ -531,8 +583,13 @@ def run(
         nom = _nominal_plan(sc, angle, lp, base_cfg, bot)
         if nom is not None:
             sv = exit_speed_sigma(sc, nom, exit_speed, prm)
-            probe = retime(nom, nom.launch_speed_mps + sv, prm.decision_time_s, motor=sc.motor_file,
-                           policy=TrimPolicy(max_abs_trim_s=1e3, deadline_before_ignition_s=0.0))
+            probe = retime(
+                nom,
+                nom.launch_speed_mps + sv,
+                prm.decision_time_s,
+                motor=sc.motor_file,
+                policy=TrimPolicy(max_abs_trim_s=1e3, deadline_before_ignition_s=0.0),
+            )
             sens = abs(probe.trim_s / sv) if sv > 0.0 and probe.accepted else 0.0
             budget = ErrorBudget(
                 timing_sigma_s=math.hypot(sens * sv, prm.bot_clock_sigma_s),
@@ -553,8 +610,26 @@ def run(
     n_chunks = max(1, math.ceil(runs / chunk_runs))
     bounds = [(k * chunk_runs, min(runs, (k + 1) * chunk_runs)) for k in range(n_chunks)]
     tasks = [
-        ChunkTask(k, sc.source, ranges[a:b], elevs[a:b], _select(d, slice(a, b)), _select(ld, slice(a, b)), angle,
-                  loop, exit_speed, lp, bot, solver, closed_cfg, hw, prm, seed, with_baseline, flight)
+        ChunkTask(
+            k,
+            sc.source,
+            ranges[a:b],
+            elevs[a:b],
+            _select(d, slice(a, b)),
+            _select(ld, slice(a, b)),
+            angle,
+            loop,
+            exit_speed,
+            lp,
+            bot,
+            solver,
+            closed_cfg,
+            hw,
+            prm,
+            seed,
+            with_baseline,
+            flight,
+        )
         for k, (a, b) in enumerate(bounds)
     ]
     show = progress if progress is not None else runs >= 2000
@@ -570,12 +645,27 @@ def run(
         for k, v in r.spin_states.items():
             states[k] = states.get(k, 0) + v
     return CampaignResult(
-        sc.name, runs, seed, loop, exit_speed, flown, base,
+        sc.name,
+        runs,
+        seed,
+        loop,
+        exit_speed,
+        flown,
+        base,
         np.concatenate([r.exit_speed_error_mps for r in results]),
         np.concatenate([r.spin_rate_error_radps for r in results]),
         np.concatenate([r.trim_s for r in results]),
-        refusals, states, los, require_line_of_sight, stop, stop_sigma, time.perf_counter() - t0,
-        workers, scheduler, notes, sc.bot_timing,
+        refusals,
+        states,
+        los,
+        require_line_of_sight,
+        stop,
+        stop_sigma,
+        time.perf_counter() - t0,
+        workers,
+        scheduler,
+        notes,
+        sc.bot_timing,
     )
 
 
@@ -656,15 +746,22 @@ def stats(f: Flown, failed: NDArray[np.bool_] | None = None, timing: BotTimingPa
 
 def summary(r: CampaignResult) -> dict[str, Any]:
     failed = r.los.blocked if r.require_line_of_sight else None
-    out: dict[str, Any] = {"scenario": r.scenario, "seed": r.seed, "loop": r.loop,
-                           "exit_speed": r.exit_speed if r.loop == "closed" else None}
+    out: dict[str, Any] = {
+        "scenario": r.scenario,
+        "seed": r.seed,
+        "loop": r.loop,
+        "exit_speed": r.exit_speed if r.loop == "closed" else None,
+    }
     out.update(stats(r.flown, failed, r.timing))
     ee = np.abs(r.exit_speed_error_mps)
     out["exit_speed_error_mps"] = {"p50": _q(ee, 50), "p95": _q(ee, 95), "bias": _q(r.exit_speed_error_mps, 50)}
     out["spin_rate_error_radps"] = {"p50": _q(r.spin_rate_error_radps, 50), "p95": _q(r.spin_rate_error_radps, 95)}
     tr = r.trim_s[np.isfinite(r.trim_s)]
-    out["trim_ms"] = {"p50": _q(np.abs(tr) * 1e3, 50), "p95": _q(np.abs(tr) * 1e3, 95),
-                      "applied": int(np.sum(tr != 0.0))}
+    out["trim_ms"] = {
+        "p50": _q(np.abs(tr) * 1e3, 50),
+        "p95": _q(np.abs(tr) * 1e3, 95),
+        "applied": int(np.sum(tr != 0.0)),
+    }
     out["refusals"] = r.refusals
     out["spin_loop"] = r.spin_states
     out["stop_height_m"] = r.stop_height_m
@@ -725,5 +822,3 @@ def plot(closed: CampaignResult, open_: CampaignResult, path: str, target_xy: tu
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-

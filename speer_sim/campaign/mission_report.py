@@ -55,7 +55,7 @@ def build_report(result: dict[str, Any], truth: dict[str, Any], files: dict[str,
         exit_err = measured - true_speed
     ign_err = None
     commanded = _num(trim.get("ignition_time_s")) if trim.get("accepted") else _num(plan.get("ignition_time_s"))
-    ign_true = _num(launch.get("ignition_after_separation_s"))
+    ign_true = _num(launch.get("ignition_time_s")) if launch.get("ignited") else None
     if commanded is not None and ign_true is not None:
         ign_err = (ign_true - commanded) * 1e3
     track = record.get("track") or {}

@@ -45,9 +45,11 @@ class MissionOptions:
     start_timeout_s: float = 60.0  # wall s for the graph to come up
     mission_timeout_s: float = 600.0  # wall s for the whole action
     settle_s: float = 3.0  # sim s after the outcome for telemetry to finish
+    bots: int = 1  # a campaign: bots launched one after another to distinct sites
     exclude_site_ids: list[int] = field(default_factory=list)
     progress: TextIO | None = None
     faults: dict[str, Any] = field(default_factory=dict)
+    link_ports: tuple[int, int] = (0, 0)  # (ground, bot) UDP ports, chosen at start
 
 
 def _exe(name: str) -> str:
@@ -74,6 +76,17 @@ class Processes:
         log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
         self._logs.append(log)
         self.procs[name] = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def restart(self, name: str, argv: list[str]) -> None:
+        p = self.procs.pop(name)
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+            try:
+                p.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=5.0)
+        self.start(name, argv)
 
     def dead(self) -> dict[str, int]:
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
@@ -145,22 +158,41 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
     for node_key, value in {**link, **opts.launcher_params}.items():
         bringup += ["-p", f"{node_key}={value}"]
     procs.start("launcher", bringup)
-    bot = [
-        _exe("bot_node"),
-        "--ros-args",
-        "-r",
-        "__ns:=/bot",
-        *_p("use_sim_time", True),
+    opts.link_ports = (ground_port, bot_port)
+    procs.start("bot", bot_argv(opts, 0))
+
+
+def bot_argv(opts: MissionOptions, index: int) -> list[str]:
+    """bot_node for the index-th bot of the run: its own store (a new computer), the run's link ports."""
+    ground_port, bot_port = opts.link_ports
+    argv = [_exe("bot_node"), "--ros-args", "-r", "__ns:=/bot", *_p("use_sim_time", True)]
+    argv += [
         *_p("link_bind_port", bot_port),
         *_p("link_ground_host", "127.0.0.1"),
         *_p("link_ground_port", ground_port),
-        *_p("store_dir", str(opts.out_dir / "bot_store")),
-        *_p("scenario", opts.scenario),
-        *_p("seed", opts.seed),
     ]
+    argv += [*_p("store_dir", str(opts.out_dir / f"bot{index + 1}_store")), *_p("scenario", opts.scenario)]
+    argv += _p("seed", opts.seed + index)
     for k, v in opts.bot_backends.items():
-        bot += _p(k, v)
-    procs.start("bot", bot)
+        argv += _p(k, v)
+    return argv
+
+
+def reset_world(node: Any, ex: Any) -> None:
+    """EVENT_RESET: the world takes a new bot into the launcher (the magazine is out of scope)."""
+    from speer_msgs.msg import ActuatorEvent
+
+    pub = node.create_publisher(ActuatorEvent, "/sim/actuator_events", 10)
+    ev = ActuatorEvent(event=ActuatorEvent.EVENT_RESET)
+    ev.header.stamp = node.get_clock().now().to_msg()
+    deadline = time.monotonic() + 5.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+    pub.publish(ev)
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    node.destroy_publisher(pub)
 
 
 def msg_to_dict(msg: Any) -> Any:
@@ -237,6 +269,23 @@ class TruthCollector:
 
     def on_launch(self, msg: Any) -> None:
         self.launch = msg_to_dict(msg)
+        if msg.landed:  # the world's exact first contact (better than the pose samples)
+            p, v = msg.touchdown_position_m, msg.touchdown_velocity_mps
+            self.touchdown = {
+                "t_s": stamp_s(msg.touchdown_stamp),
+                "x_m": p.x,
+                "y_m": p.y,
+                "z_m": p.z,
+                "speed_mps": float(msg.touchdown_speed_mps),
+                "vz_mps": v.z,
+                "source": "launch_truth",
+            }
+
+    def new_launch(self) -> None:
+        self.launch, self.touchdown, self.trajectory = {}, {}, []
+
+    def snapshot(self) -> dict[str, Any]:
+        return {"launch": dict(self.launch), "touchdown": dict(self.touchdown), "trajectory": list(self.trajectory)}
 
     def on_twist(self, msg: Any) -> None:
         self._twist = msg
@@ -252,7 +301,7 @@ class TruthCollector:
         sample = (stamp_s(msg.header.stamp), p.x, p.y, p.z, v.x, v.y, v.z)
         if self.phase == "flying":
             self.trajectory.append(sample)
-        elif not self.touchdown:
+        elif not self.touchdown and not self.launch.get("landed"):
             last = self.trajectory[-1] if self.trajectory else sample
             self.touchdown = {
                 "t_s": last[0],
@@ -293,7 +342,7 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
     truth = TruthCollector(node)
     topic_rec = TopicRecorder(node, recorder)
     live = None
-    result_dict: dict[str, Any] = {}
+    results: list[tuple[dict[str, Any], dict[str, Any]]] = []
     try:
         if opts.live:
             from speer_sim.campaign.live_view import LiveView
@@ -320,8 +369,6 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                 )
             ex.spin_once(timeout_sec=0.1)
             truth.attach_launch_truth()
-        goal = LaunchBot.Goal()
-        goal.exclude_site_ids = list(opts.exclude_site_ids)
 
         def on_feedback(fb: Any) -> None:
             f = fb.feedback
@@ -331,36 +378,50 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                 flush=True,
             )
 
-        send = client.send_goal_async(goal, feedback_callback=on_feedback)
-        _spin_until(ex, send.done, opts.mission_timeout_s, "the sequencer to accept the goal", procs, truth)
-        handle = send.result()
-        if not handle.accepted:
-            raise MissionError("the sequencer rejected the launch_bot goal (another mission running?)")
-        res_future = handle.get_result_async()
-        _spin_until(ex, res_future.done, opts.mission_timeout_s, "the mission to finish", procs, truth)
-        result = res_future.result().result
-        result_dict = {
-            "outcome": result.outcome,
-            "failed_step": result.failed_step,
-            "message": result.message,
-            "success": result.success,
-        }
-        try:
-            result_dict["record"] = json.loads(result.record_json) if result.record_json else {}
-        except json.JSONDecodeError:
-            result_dict["record"] = {}
-        if result_dict["record"].get("released"):
-            # let the world finish the flight and the link finish its files (sim time)
-            t_end = node.get_clock().now().nanoseconds * 1e-9 + opts.settle_s
-            _spin_until(
-                ex,
-                lambda: bool(truth.touchdown) and node.get_clock().now().nanoseconds * 1e-9 >= t_end,
-                opts.mission_timeout_s,
-                "touchdown truth",
-                procs,
-                truth,
-                fail=False,
-            )
+        used_sites = list(opts.exclude_site_ids)
+        for bot_index in range(opts.bots):
+            if bot_index > 0:
+                # the next bot from the magazine: a new bot computer in the loaded world
+                print(f"[sim] bot {bot_index + 1}/{opts.bots}: loading the next bot", file=progress, flush=True)
+                reset_world(node, ex)
+                procs.restart("bot", bot_argv(opts, bot_index))
+                truth.new_launch()
+            goal = LaunchBot.Goal()
+            goal.exclude_site_ids = used_sites
+            send = client.send_goal_async(goal, feedback_callback=on_feedback)
+            _spin_until(ex, send.done, opts.mission_timeout_s, "the sequencer to accept the goal", procs, truth)
+            handle = send.result()
+            if not handle.accepted:
+                raise MissionError("the sequencer rejected the launch_bot goal (another mission running?)")
+            res_future = handle.get_result_async()
+            _spin_until(ex, res_future.done, opts.mission_timeout_s, "the mission to finish", procs, truth)
+            result = res_future.result().result
+            result_dict = {
+                "outcome": result.outcome,
+                "failed_step": result.failed_step,
+                "message": result.message,
+                "success": result.success,
+            }
+            try:
+                result_dict["record"] = json.loads(result.record_json) if result.record_json else {}
+            except json.JSONDecodeError:
+                result_dict["record"] = {}
+            if result_dict["record"].get("released"):
+                # let the world finish the flight (sim time); the landing is in the world's launch truth
+                t_end = node.get_clock().now().nanoseconds * 1e-9 + opts.settle_s
+                _spin_until(
+                    ex,
+                    lambda t_end=t_end: bool(truth.touchdown) and node.get_clock().now().nanoseconds * 1e-9 >= t_end,
+                    opts.mission_timeout_s,
+                    "touchdown truth",
+                    procs,
+                    truth,
+                    fail=False,
+                )
+            site_id = int(((result_dict["record"].get("site") or {}).get("site_id")) or 0)
+            if site_id:
+                used_sites.append(site_id)
+            results.append((result_dict, truth.snapshot()))
     finally:
         topic_rec.stop()
         recorder.close()
@@ -378,15 +439,27 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
     }
     if truth.save_overlay(out / "site_overlay.png"):
         files["site_overlay"] = str(out / "site_overlay.png")
-    truth_d: dict[str, Any] = {
-        "launch": truth.launch,
-        "touchdown": truth.touchdown,
-        "telemetry_complete": _telemetry_complete(result_dict),
-    }
-    rep = mission_report.build_report(result_dict, truth_d, files)
-    mission_report.plot_trajectory(
-        out / "trajectory.png", truth.trajectory, rep.get("site") or {}, rep.get("plan") or {}
-    )
+    reports = []
+    for k, (result_dict, snap) in enumerate(results):
+        bot_files = dict(files)
+        if k > 0:
+            bot_files["plot"] = str(out / f"trajectory_bot{k + 1}.png")
+        truth_d: dict[str, Any] = {
+            "launch": snap["launch"],
+            "touchdown": snap["touchdown"],
+            "telemetry_complete": _telemetry_complete(result_dict),
+        }
+        rep = mission_report.build_report(result_dict, truth_d, bot_files)
+        mission_report.plot_trajectory(
+            Path(bot_files["plot"]), snap["trajectory"], rep.get("site") or {}, rep.get("plan") or {}
+        )
+        reports.append(rep)
+    if not reports:
+        raise MissionError("no mission result")
+    rep = dict(reports[0])
+    if len(reports) > 1:
+        rep["campaign"] = reports
+        rep["sites"] = [r.get("site", {}).get("site_id") for r in reports]
     rep["wall_time_s"] = round(time.monotonic() - wall0, 2)
     rep["recorded_topics"] = dict(sorted(recorder.counts.items()))
     (out / "report.json").write_text(json.dumps(rep, indent=2, default=str))
