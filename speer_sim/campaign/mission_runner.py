@@ -145,10 +145,11 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
     for node, backend in opts.backends.items():
         bringup += ["-b", f"{node}={backend}"]
     # the launcher's own view of the pit (its map) is the scenario's; the world plays the truth
-    for node, key in (("trajectory_solver", "scenario"), ("site_selector", "scenario")):
+    for node, key in (("trajectory_solver", "scenario"), ("site_selector", "scenario"), ("camera", "scenario")):
         bringup += ["-p", f"{node}.{key}={opts.scenario}"]
     ground_port, bot_port = free_udp_ports(2)
     link = {
+        "camera.rate_hz": 0.2,  # the sim render is slow (seconds per frame): one survey image is enough
         "ground_link.bind_host": "127.0.0.1",
         "ground_link.bind_port": ground_port,
         "ground_link.bot_host": "127.0.0.1",
@@ -231,7 +232,9 @@ class TruthCollector:
         from sensor_msgs.msg import Image
 
         self.overlay: Any = None
+        self.camera_frames = 0
         node.create_subscription(Image, "/launcher/site_overlay", self.on_overlay, 2)
+        node.create_subscription(Image, "/launcher/camera/image_raw", self.on_camera, 2)
         self._truth_sub: Any = None
 
     def attach_launch_truth(self) -> None:
@@ -246,6 +249,9 @@ class TruthCollector:
             if topic == "/sim/launch_truth" and types:
                 qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
                 self._truth_sub = self.node.create_subscription(message_class(types[0]), topic, self.on_launch, qos)
+
+    def on_camera(self, msg: Any) -> None:
+        self.camera_frames += 1
 
     def on_overlay(self, msg: Any) -> None:
         self.overlay = msg
@@ -369,6 +375,10 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                 )
             ex.spin_once(timeout_sec=0.1)
             truth.attach_launch_truth()
+        # the survey image: the site selector has nothing to choose from before the first frame
+        _spin_until(
+            ex, lambda: truth.camera_frames > 0, opts.start_timeout_s * 2, "the camera's first image", procs, truth
+        )
 
         def on_feedback(fb: Any) -> None:
             f = fb.feedback
