@@ -136,7 +136,8 @@ class AimNode(Node):
         maestro_speeds["latch"] = 0  # the latch opens as fast as it can
         if p["tilt_enabled"]:
             channels["tilt"] = p["tilt_channel"]
-        self.events = self.create_publisher(ActuatorEvent, "/sim/actuator_events", 10) if p["backend"] == "sim" else None
+        sim = p["backend"] == "sim"
+        self.events = self.create_publisher(ActuatorEvent, "/sim/actuator_events", 10) if sim else None
         self.servos: AimServos = REGISTRY.create(
             p["backend"], speeds_s_per_s=speeds, send_event=self._send_event, port=p["port"], baud=p["baud"],
             device=p["device"], timeout_s=p["serial_timeout_s"], channels=channels, maestro_speeds=maestro_speeds,

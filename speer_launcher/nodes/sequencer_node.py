@@ -20,6 +20,7 @@ Parameters: config/sequencer.yaml (timeouts per step, tolerances, range samples,
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import threading
@@ -27,9 +28,11 @@ import time
 from collections import deque
 from typing import Any
 
+import numpy as np
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from speer_common.sensor_head import bearing, load_sensor_head
 
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
@@ -188,6 +191,9 @@ class RosPorts:
 
     # --- steps ----------------------------------------------------------------------------------
     def select_site(self, exclude_site_ids: list[int], timeout_s: float) -> Site:
+        """The selector's best site, then the launch plane turned onto it: the launcher's azimuth is
+        the rover's, so a site off the plane is reached by turning the rover about the tube exit
+        (`rover_backend` sim: the world honours the turn; none: an off-plane site is refused)."""
         from speer_msgs.srv import SelectSite
 
         req = SelectSite.Request(exclude_site_ids=list(exclude_site_ids))
@@ -196,7 +202,33 @@ class RosPorts:
         res = self.call("site_selector/select_site", SelectSite, req, timeout_s)
         if not res.success:
             raise StepError(f"no landing site: {res.message}")
-        return site_from_msg(res.site, res.message)
+        site = site_from_msg(res.site, res.message if res.message != "ok" else "")
+        why = self.node.site_why(res)
+        max_off = float(self.node.params["max_out_of_plane_m"])
+        if abs(site.y_m) <= max_off:
+            return dataclasses.replace(site, why=why)
+        turn = math.atan2(site.y_m, site.x_m)
+        if self.node.params["rover_backend"] != "sim":
+            raise StepError(
+                f"site {site.site_id} is {site.y_m:+.2f} m off the launch plane: turn the rover by "
+                f"{math.degrees(turn):+.2f} deg toward it (rover_backend none)"
+            )
+        self.node.turn_rover(turn)
+        x = math.hypot(site.x_m, site.y_m)
+        target = np.array([x, 0.0, site.z_m])
+        head = self.node.sensor_head
+        try:
+            pan, tilt = head.point_at(target)
+        except ValueError as exc:
+            raise StepError(f"site {site.site_id} after the turn cannot be pointed at: {exc}") from exc
+        ray = target - head.rangefinder_origin(pan, tilt)
+        az, el = bearing(ray)
+        msg = site.msg
+        msg.position.x, msg.position.y, msg.position.z = float(x), 0.0, float(site.z_m)
+        msg.azimuth_rad, msg.elevation_rad, msg.range_m = float(az), float(el), float(np.linalg.norm(ray))
+        return dataclasses.replace(
+            site_from_msg(msg), why=f"{why}; rover turned {math.degrees(turn):+.2f} deg to put it in the launch plane"
+        )
 
     def measure_range(self, site: Site, timeout_s: float) -> RangeReading:
         """Point the beam at the chosen site and average N readings: the range the plan uses."""
@@ -453,6 +485,11 @@ class SequencerNode(Node):
             self.motor = load_motor(str(self.params["motor"]), config_dir() / "motors")
         except ValueError as exc:
             raise StartupError(f"sequencer motor: {exc}") from exc
+        try:
+            self.sensor_head = load_sensor_head(str(self.params["sensor_head_config"]) or None)
+        except ValueError as exc:
+            raise StartupError(f"sequencer sensor head: {exc}") from exc
+        self.rover_azimuth_rad = float(self.params["rover_azimuth_rad"])
         self.cb_group = ReentrantCallbackGroup()
         self.lock = threading.Lock()
         self.diagnostics = DiagnosticsPublisher(self, "sequencer", "sequencer")
@@ -474,6 +511,9 @@ class SequencerNode(Node):
         self.detail = ""
         self._Status = LauncherStatus
         self.status_pub = self.create_publisher(LauncherStatus, "sequencer/status", 10)
+        from speer_msgs.msg import ActuatorEvent
+
+        self.rover_pub = self.create_publisher(ActuatorEvent, "/sim/actuator_events", 10)
         self.create_subscription(ExitSpeed, "exit_speed", self.on_exit_speed, 10, callback_group=self.cb_group)
         self.create_subscription(
             BotFlightState, "/bot/flight_state", self.on_bot_state, 10, callback_group=self.cb_group
@@ -491,6 +531,23 @@ class SequencerNode(Node):
             callback_group=self.cb_group,
         )
         self.timer = self.create_timer(0.5, self.publish_status, callback_group=self.cb_group)
+
+    def turn_rover(self, turn_rad: float) -> None:
+        """Sim rover: the world takes the new heading (EVENT_SET_AZIMUTH, terrain frame) at its stamp."""
+        from speer_msgs.msg import ActuatorEvent
+
+        self.rover_azimuth_rad += turn_rad
+        ev = ActuatorEvent(event=ActuatorEvent.EVENT_SET_AZIMUTH, value=[self.rover_azimuth_rad])
+        ev.header.stamp = self.get_clock().now().to_msg()
+        self.rover_pub.publish(ev)
+        self.get_logger().info(
+            f"rover turned {math.degrees(turn_rad):+.2f} deg (heading {self.rover_azimuth_rad:.4f} rad)"
+        )
+
+    def site_why(self, res: Any) -> str:
+        """Why this site: its score and what the selector rejected around it."""
+        rejects = ", ".join(f"{n} {r}" for r, n in zip(res.reject_reasons, res.reject_counts, strict=False) if n)
+        return f"best score {res.site.score:.2f} of the candidates" + (f"; rejected: {rejects}" if rejects else "")
 
     @property
     def trim_policy(self) -> TrimPolicy:

@@ -148,7 +148,12 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
     for node, key in (("trajectory_solver", "scenario"), ("site_selector", "scenario"), ("camera", "scenario")):
         bringup += ["-p", f"{node}.{key}={opts.scenario}"]
     ground_port, bot_port = free_udp_ports(2)
+    from speer_sim.world import scenario as scenario_mod
+
+    azimuth = scenario_mod.load(opts.scenario).azimuth_rad
     link = {
+        "sequencer.rover_backend": "sim",
+        "sequencer.rover_azimuth_rad": azimuth,
         "camera.rate_hz": 0.2,  # the sim render is slow (seconds per frame): one survey image is enough
         "ground_link.bind_host": "127.0.0.1",
         "ground_link.bind_port": ground_port,
