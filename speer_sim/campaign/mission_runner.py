@@ -150,7 +150,7 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
     ground_port, bot_port = free_udp_ports(2)
     from speer_sim.world import scenario as scenario_mod
 
-    azimuth = scenario_mod.load(opts.scenario).azimuth_rad
+    azimuth = scenario_mod.load(opts.scenario).launcher_pose.azimuth_rad
     link = {
         "sequencer.rover_backend": "sim",
         "sequencer.rover_azimuth_rad": azimuth,
