@@ -101,6 +101,29 @@ PARAMS = (
     ParamSpec(
         "settle_after_landing_s", 2.0, "s, telemetry wait after the bot reports landed", min_value=0.0, max_value=600.0
     ),
+    ParamSpec(
+        "max_out_of_plane_m",
+        0.05,
+        "m, a site further off the launch plane needs the rover turned",
+        min_value=0.0,
+        max_value=10.0,
+    ),
+    ParamSpec(
+        "rover_backend",
+        "none",
+        "who turns the rover: sim (the sim world's azimuth command) or none",
+        choices=("none", "sim"),
+        read_only=True,
+    ),
+    ParamSpec(
+        "rover_azimuth_rad",
+        0.0,
+        "rad, the rover's heading at start (sim: the scenario's)",
+        min_value=-7.0,
+        max_value=7.0,
+        read_only=True,
+    ),
+    ParamSpec("sensor_head_config", "", "sensor head YAML; empty = <config dir>/sensor_head.yaml", read_only=True),
 )
 LANDED_STATES = {6: "LANDED", 7: "SCIENCE"}
 FINAL_BAD_STATES = {8: "ABORT", 9: "SAFED"}
