@@ -279,8 +279,12 @@ class RosPorts:
         msg.range_m, msg.range_stddev_m = reading.mean_m, reading.stddev_m
         if reading.point is not None:  # the measured point, through the sensor head's pose
             msg.position.x, msg.position.y, msg.position.z = reading.point
+            # the solver reads azimuth_rad as the site's bearing from the tube exit (the launch plane)
+            msg.azimuth_rad = math.atan2(reading.point[1], reading.point[0])
         req = SolveLaunch.Request(site=msg, auto_angle=True, commit=True)
         res = self.call("solve", SolveLaunch, req, timeout_s)
+        if not res.success and not res.solution.reason:
+            raise StepError(f"the solver refused the site as input: {res.message}")
         if not res.solution.feasible:
             return plan_from_msg(res.solution, 0)
         self.site_id = int(res.solution.site_id)
