@@ -309,11 +309,12 @@ class RosPorts:
         return str(res.plan_checksum)[:16]
 
     def aim(self, plan: Plan, timeout_s: float) -> float:
-        from speer_msgs.srv import SetAngle
+        from speer_msgs.srv import SetElevation
 
         node = self.node
         node.aim_state = None
-        res = self.call("aim/set_elevation", SetAngle, SetAngle.Request(angle_rad=plan.launch_angle_rad), timeout_s)
+        req = SetElevation.Request(elevation_rad=plan.launch_angle_rad)
+        res = self.call("aim/set_elevation", SetElevation, req, timeout_s)
         if not res.success:
             raise StepError(f"aim: {res.message}")
         tol = float(node.params["elevation_tolerance_rad"])
@@ -361,8 +362,8 @@ class RosPorts:
         goal = SpinUp.Goal()
         goal.target_radps = [float(w) for w in plan.wheel_speeds_radps]
         goal.timeout_s = float(timeout_s)
-        goal.use_body_rate = True  # calibrate the bot's gyro at rest, then close on its body rate
-        goal.require_body_rate = True  # without the bot's rate the slip is unmeasured: abort, never guess
+        goal.use_bot_rate = True  # calibrate the bot's gyro at rest, then close on its body rate
+        goal.require_bot_rate = True  # without the bot's rate the slip is unmeasured: abort, never guess
         res = self.goal("spin/spin_up", SpinUp, goal, timeout_s + 1.0)
         if not res.success:
             raise StepError(f"spin-up: {res.message}")
@@ -379,12 +380,18 @@ class RosPorts:
             raise StepError(f"the bot did not arm: {res.message}")
 
     def release(self, timeout_s: float) -> float:
-        from speer_msgs.srv import Release
+        """The aim node opens the latch only if preload, spin and elevation match the committed plan;
+        its reply carries the release instant ("released at <sec>.<nsec>", node clock)."""
+        from std_srvs.srv import Trigger
 
-        res = self.call("aim/release", Release, Release.Request(expected_site_id=self.site_id), timeout_s)
+        res = self.call("aim/release", Trigger, Trigger.Request(), timeout_s)
         if not res.success:
-            raise StepError(f"release refused: {res.message}")
-        self.release_time_s = float(res.release_stamp.sec) + 1e-9 * float(res.release_stamp.nanosec)
+            raise StepError(f"release {res.message}")
+        try:
+            sec, _, nsec = res.message.rsplit(" ", 1)[-1].partition(".")
+            self.release_time_s = int(sec) + int(nsec) * 1e-9
+        except ValueError:
+            self.release_time_s = self.now()
         return self.release_time_s
 
     def exit_speed(self, plan: Plan, timeout_s: float) -> ExitSpeedReading:
