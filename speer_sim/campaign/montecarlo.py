@@ -29,6 +29,7 @@ from speer_common.paths import config_dir
 from speer_common.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
 from speer_sim.campaign import baseline
+from speer_sim.campaign.bot_flight import fly_cores
 from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
 from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
 from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain, loading_attitude
@@ -36,13 +37,7 @@ from speer_sim.dynamics.spring_launch import LaunchResult, launch, loss_scale_fo
 from speer_sim.sensors.imu_model import G0
 from speer_sim.sensors.raycast import cast
 from speer_sim.world import scenario
-from speer_sim.world.bot_timing import (
-    BotTimingParams,
-    IgnitionCorrection,
-    LaunchDetection,
-    detect_launch,
-    ignition_after_exit_s,
-)
+from speer_sim.world.bot_timing import BotTimingParams, IgnitionCorrection, LaunchDetection
 from speer_sim.world.truth import Truth
 
 FloatArray = NDArray[np.float64]
@@ -336,9 +331,11 @@ def fly_plans(
 ) -> FlownBatch:
     """Fly every feasible plan in the true world (truth: default the scenario's); infeasible runs
     fly nothing and count as failed. Only the plan's commands are read, never its bot or launcher.
-    The bot ignites on its own IMU-detected clock (bot_timing.py; timing: default the scenario's;
-    correction: the bot issue's launch-speed correction hook, none by default). exit_hook: the closed
-    loop's measurement of the launch and the trim it uplinks (closed_loop.py), none by default."""
+    The bot's real flight core flies each run on its simulated IMU (bot_flight.py; timing: default
+    the scenario's; correction: seconds added to each run's ignition, none by default). exit_hook: the
+    closed loop's measurement of the launch and the trim it uplinks (closed_loop.py), none by default;
+    the trim reaches the core as the launcher's command would (1 s after the bot's detected exit,
+    through its bounds and deadline: core.trim), so the runs are flown twice, on the same IMU draws."""
     tr = truth if truth is not None else sc.truth
     bt = timing if timing is not None else sc.bot_timing
     lt = tr.launcher
@@ -379,13 +376,14 @@ def fly_plans(
     q0 = quat_mul(q0, quat_exp(w_b * d.release_err_s[idx][:, None]))
     state = BodyState(p=np.zeros((m, 3)), v=dirn * v0[:, None], q=q0, w_b=w_b, m=mass.copy())
     rng_imu = np.random.default_rng(d.imu_seed)
-    det = detect_launch(
-        stroke, theta, az, q0, w_b, sc.gravity_mps2, bt, sc.noise, d.imu_phase[idx], d.accel_bias_mps2[idx], rng_imu
-    )
-    plan_ign = np.array([p.ignition_time_s for p in ps])
+    imu_args = (stroke, theta, az, q0, w_b, sc.gravity_mps2, bt, sc.noise, d.imu_phase[idx], d.accel_bias_mps2[idx])
+    runs = fly_cores(*imu_args, rng_imu, ps)
     if exit_hook is not None:
-        plan_ign = plan_ign + exit_hook(ExitState(idx, ps, stroke, theta, az, q0, w_b, det, sc.gravity_mps2))
-    t_ign = ignition_after_exit_s(plan_ign, det, correction)
+        plan_ign = np.array([p.ignition_time_s for p in ps])
+        trim = exit_hook(ExitState(idx, ps, stroke, theta, az, q0, w_b, runs.detection, sc.gravity_mps2))
+        runs = fly_cores(*imu_args, np.random.default_rng(d.imu_seed), ps, trim_ignition_s=plan_ign + trim)
+    det = runs.detection
+    t_ign = runs.ignition_s + (correction(det) if correction is not None else 0.0)
     # a bot that never detects its launch never ignites (inhibit): it coasts, motor unlit, and
     # counts as failed (no touchdown speed, no landing error)
     res = _fly_split(state, t_ign, det.launch_detected, sc, cfg, tr.bot.radius_m)
