@@ -62,6 +62,10 @@ class ClosedLoopGyro:
             calibration_s=0.8 * goal.calibrate_s,
             settle_s=0.3,
             average_s=0.5,
+            # the bot's streamed gyro (single LSM6DSOX samples at 2000 dps full scale: 70 mdps LSB,
+            # noise and the tube's vibration) spreads ~0.01 rad/s at rest in the mission sim; a bot
+            # moved by hand reads tens of dps, so 0.05 rad/s (2.9 dps) still tells rest from motion
+            max_rest_spread_radps=0.05,
             tolerance_rel=0.25 * min(goal.rate_tolerance_rel, goal.direction_tolerance_rad),
         )
         self.loop = SpinLoop(spin_plan(target, start_radps), attitude_onto_x(target), self.config)
