@@ -1,7 +1,7 @@
 # sequencer node parameters (ROS 2 params file). Timeouts are node-clock seconds (sim time in simulation).
 sequencer:
   ros__parameters:
-    timeout_select_site_s: 15.0
+    timeout_select_site_s: 60.0        # the selector measures each ranked site through the rangefinder
     timeout_measure_range_s: 15.0
     timeout_solve_s: 10.0
     timeout_upload_plan_s: 10.0

@@ -103,11 +103,13 @@ def load_graph(
 
 
 def ros_args(entry: NodeEntry, graph: Graph, use_sim_time: bool) -> list[str]:
-    """--ros-args for one node: namespace, params file, backend and parameters (both modes use them)."""
+    """--ros-args for one node: namespace, the params file's values, backend and parameters (both
+    modes use them; later -p win). The params file is read here and passed as -p: rcl matches a
+    file's bare node-name key only in the root namespace, and the graph runs in /launcher."""
     args = ["--ros-args", "-r", f"__ns:={graph.namespace}"]
     if entry.params_file:
-        f = Path(entry.params_file)
-        args += ["--params-file", str(f if f.is_absolute() else config_dir() / f)]
+        for key, value in file_parameters(entry).items():
+            args += ["-p", f"{key}:={_param_text(value)}"]
     if entry.backend:
         args += ["-p", f"backend:={entry.backend}"]
     for key, value in entry.parameters.items():
@@ -115,6 +117,33 @@ def ros_args(entry: NodeEntry, graph: Graph, use_sim_time: bool) -> list[str]:
     if use_sim_time:
         args += ["-p", "use_sim_time:=true"]
     return args
+
+
+def file_parameters(entry: NodeEntry) -> dict[str, Any]:
+    """The node's ros__parameters from its params file (nested keys joined with dots)."""
+    f = Path(entry.params_file)
+    path = f if f.is_absolute() else config_dir() / f
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as exc:
+        raise GraphError(f"node {entry.name}: cannot read params file {path}: {exc}") from exc
+    sections = (
+        [v for v in data.values() if isinstance(v, dict) and "ros__parameters" in v] if isinstance(data, dict) else []
+    )
+    if len(sections) != 1:
+        raise GraphError(f"node {entry.name}: params file {path} needs exactly one '<node>: ros__parameters:' section")
+    out: dict[str, Any] = {}
+
+    def flatten(prefix: str, d: dict[str, Any]) -> None:
+        for k, v in d.items():
+            key = f"{prefix}.{k}" if prefix else str(k)
+            if isinstance(v, dict):
+                flatten(key, v)
+            else:
+                out[key] = v
+
+    flatten("", sections[0]["ros__parameters"] or {})
+    return out
 
 
 def _param_text(value: Any) -> str:
