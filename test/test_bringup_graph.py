@@ -57,8 +57,8 @@ def test_backend_override_and_ros_args(tmp_path: Path) -> None:
     assert "backend:=sf11_serial" in args and "use_sim_time:=true" in args
     solver = {e.name: e for e in g.nodes}["trajectory_solver"]
     sargs = ros_args(solver, g, use_sim_time=False)
-    assert "model:=finite" in sargs and "motor:=D12" in sargs  # from config/solver.yaml, as -p
-    assert sargs.index("scenario:=") < sargs.index("scenario:=test_pit_40m")  # the graph's value wins
+    assert 'model:="finite"' in sargs and 'motor:="D12"' in sargs  # from config/solver.yaml, as -p
+    assert sargs.index('scenario:=""') < sargs.index('scenario:="test_pit_40m"')  # the graph's value wins
     assert "auto_angle:=true" in sargs
     assert not any(a.startswith("backend:=") for a in sargs)
 

@@ -147,8 +147,14 @@ def file_parameters(entry: NodeEntry) -> dict[str, Any]:
 
 
 def _param_text(value: Any) -> str:
+    """A -p value rcl parses back to the same type: strings quoted (an empty or numeric-looking
+    string stays a string), lists in YAML flow style."""
+    import json
+
     if isinstance(value, bool):
         return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
     if isinstance(value, list | dict):
         return yaml.safe_dump(value, default_flow_style=True).strip()
     return str(value)
