@@ -24,17 +24,14 @@ nodes:
     class: speer_launcher.nodes.aim_node:AimNode
     executable: aim_node
     backend: sim             # sim | maestro_serial
-    params_file: aim.yaml
   preload:
     class: speer_launcher.nodes.preload_node:PreloadNode
     executable: preload_node
     backend: sim             # sim | tic_serial
-    params_file: preload.yaml
   spin:
     class: speer_launcher.nodes.spin_node:SpinNode
     executable: spin_node
     backend: sim             # sim | maestro_serial
-    params_file: spin.yaml
   exit_speed:
     class: speer_launcher.nodes.exit_speed_node:ExitSpeedNode
     executable: exit_speed_node
