@@ -364,6 +364,8 @@ class RosPorts:
         goal.timeout_s = float(timeout_s)
         goal.use_bot_rate = True  # calibrate the bot's gyro at rest, then close on its body rate
         goal.require_bot_rate = True  # without the bot's rate the slip is unmeasured: abort, never guess
+        # 3 s at rest: the rate stream arrives in link bursts, so a 1 s window can span too little
+        goal.calibrate_s = 3.0
         res = self.goal("spin/spin_up", SpinUp, goal, timeout_s + 1.0)
         if not res.success:
             raise StepError(f"spin-up: {res.message}")
