@@ -70,6 +70,18 @@ class Plan:
 
 
 @dataclass(frozen=True)
+class SpinHeld:
+    """What the spin node held. Closed on the bot's gyro, the wheels sit off the plan's nominal
+    speeds by the slip they remove, so the check is then the body rate's error, not the speeds."""
+
+    achieved_radps: tuple[float, float]
+    setpoint_radps: tuple[float, float]
+    body_rate_used: bool
+    rate_error_rel: float = math.nan
+    direction_error_rad: float = math.nan
+
+
+@dataclass(frozen=True)
 class ExitSpeedReading:
     valid: bool
     speed_mps: float
@@ -109,7 +121,7 @@ class MissionPorts(Protocol):
     def aim(self, plan: Plan, timeout_s: float) -> float: ...
     def preload(self, plan: Plan, timeout_s: float) -> float: ...
     def calibrate_gyro(self, timeout_s: float) -> None: ...
-    def spin_up(self, plan: Plan, timeout_s: float) -> tuple[float, float]: ...
+    def spin_up(self, plan: Plan, timeout_s: float) -> SpinHeld | tuple[float, float]: ...
     def arm(self, plan: Plan, timeout_s: float) -> None: ...
     def release(self, timeout_s: float) -> float: ...
     def exit_speed(self, plan: Plan, timeout_s: float) -> ExitSpeedReading: ...

@@ -29,6 +29,7 @@ from speer_launcher.mission.ports import (
     Plan,
     RangeReading,
     Site,
+    SpinHeld,
     StepError,
     TrackResult,
     TrimResult,
@@ -80,6 +81,8 @@ class SequencerConfig:
     elevation_tolerance_rad: float = math.radians(0.5)
     compression_tolerance_m: float = 0.0005
     wheel_tolerance_frac: float = 0.01
+    body_rate_tolerance_rel: float = 0.005  # issue 10: the plan's body rate within 0.5 %
+    body_direction_tolerance_rad: float = math.radians(0.2)  # and its direction within 0.2 deg
 
     def __post_init__(self) -> None:
         unknown = set(self.timeouts_s) - set(STEPS)
@@ -230,7 +233,21 @@ class Sequencer:
 
     def _spin(self, plan: Plan, timeout_s: float) -> tuple[float, float]:
         held = self.ports.spin_up(plan, timeout_s)
-        tol = self.config.wheel_tolerance_frac
+        cfg = self.config
+        if isinstance(held, SpinHeld):
+            if held.body_rate_used:
+                if not abs(held.rate_error_rel) <= cfg.body_rate_tolerance_rel:
+                    raise StepError(
+                        f"body rate {held.rate_error_rel:+.3%} off the plan (tolerance {cfg.body_rate_tolerance_rel:.1%})"
+                    )
+                if not abs(held.direction_error_rad) <= cfg.body_direction_tolerance_rad:
+                    raise StepError(
+                        f"body rate direction {math.degrees(held.direction_error_rad):.3f} deg off the plan "
+                        f"(tolerance {math.degrees(cfg.body_direction_tolerance_rad):.2f} deg)"
+                    )
+                return held.achieved_radps
+            held = held.achieved_radps
+        tol = cfg.wheel_tolerance_frac
         for i, (got, want) in enumerate(zip(held, plan.wheel_speeds_radps, strict=True)):
             if not abs(got - want) <= tol * max(abs(want), 1e-3) + 1e-3:
                 raise StepError(f"wheel {i} held {got:.3f} rad/s, plan {want:.3f} rad/s (tolerance {tol:.1%})")

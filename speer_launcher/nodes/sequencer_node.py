@@ -47,6 +47,7 @@ from speer_launcher.mission.ports import (
     Plan,
     RangeReading,
     Site,
+    SpinHeld,
     StepError,
     StepTimeoutError,
     TrackResult,
@@ -356,7 +357,7 @@ class RosPorts:
                 f"bot gyro at rest reads {norm:.4f} rad/s > {limit:.4f} rad/s: bias not calibrated or the bot is moving"
             )
 
-    def spin_up(self, plan: Plan, timeout_s: float) -> tuple[float, float]:
+    def spin_up(self, plan: Plan, timeout_s: float) -> SpinHeld:
         from speer_msgs.action import SpinUp
 
         goal = SpinUp.Goal()
@@ -370,8 +371,13 @@ class RosPorts:
         if not res.success:
             raise StepError(f"spin-up: {res.message}")
         self.node.spin_result = res
-        # the gyro loop moves the setpoints off the nominal speeds to remove slip: check those held
-        return float(res.achieved_radps[0]), float(res.achieved_radps[1])
+        return SpinHeld(
+            (float(res.achieved_radps[0]), float(res.achieved_radps[1])),
+            (float(res.setpoint_radps[0]), float(res.setpoint_radps[1])),
+            bool(res.body_rate_used),
+            float(res.rate_error_rel),
+            float(res.direction_error_rad),
+        )
 
     def arm(self, plan: Plan, timeout_s: float) -> None:
         from speer_msgs.srv import ArmBot
