@@ -368,10 +368,6 @@ class RosPorts:
         # 3 s at rest: the rate stream arrives in link bursts, so a 1 s window can span too little
         goal.calibrate_s = 3.0
         res = self.goal("spin/spin_up", SpinUp, goal, timeout_s + 1.0)
-        if not res.success and "gyro loop" in res.message:
-            # the loop stops the wheels when it does not converge; one fresh try (recalibrated) before aborting
-            self.node.get_logger().warning(f"spin-up: {res.message}; one more try")
-            res = self.goal("spin/spin_up", SpinUp, goal, timeout_s + 1.0)
         if not res.success:
             raise StepError(f"spin-up: {res.message}")
         self.node.spin_result = res
@@ -620,9 +616,8 @@ class SequencerNode(Node):
         (speer_common/ignition_plan.py: the bot-side thresholds derived from the plan)."""
         import dataclasses
 
-        from speer_msgs.msg import IgnitionPlan
-
         from speer_common.ignition_plan import PlanError, from_solution_json
+        from speer_msgs.msg import IgnitionPlan
 
         try:
             ip = from_solution_json(dataclasses.asdict(solution_from_msg(plan.msg)), plan.plan_id)
