@@ -238,7 +238,8 @@ class Sequencer:
             if held.body_rate_used:
                 if not abs(held.rate_error_rel) <= cfg.body_rate_tolerance_rel:
                     raise StepError(
-                        f"body rate {held.rate_error_rel:+.3%} off the plan (tolerance {cfg.body_rate_tolerance_rel:.1%})"
+                        f"body rate {held.rate_error_rel:+.3%} off the plan "
+                        f"(tolerance {cfg.body_rate_tolerance_rel:.1%})"
                     )
                 if not abs(held.direction_error_rad) <= cfg.body_direction_tolerance_rad:
                     raise StepError(
