@@ -616,8 +616,9 @@ class SequencerNode(Node):
         (speer_common/ignition_plan.py: the bot-side thresholds derived from the plan)."""
         import dataclasses
 
-        from speer_common.ignition_plan import PlanError, from_solution_json
         from speer_msgs.msg import IgnitionPlan
+
+        from speer_common.ignition_plan import PlanError, from_solution_json
 
         try:
             ip = from_solution_json(dataclasses.asdict(solution_from_msg(plan.msg)), plan.plan_id)
