@@ -161,6 +161,20 @@ def test_a_result_outside_tolerance_is_a_failed_check(step: str, value: object, 
     assert fake.hardware == SAFE and "release" not in fake.calls
 
 
+def test_no_qualifying_site_is_a_refusal_before_anything_moves() -> None:
+    from speer_launcher.mission.ports import RefusedError
+
+    class NoSite(FakeLauncher):
+        def select_site(self, exclude, timeout_s):  # type: ignore[no-untyped-def]
+            self.calls.append("select_site")
+            raise RefusedError("no landing site: no acceptable site: unreachable 300")
+
+    fake = NoSite()
+    res = run(fake)
+    assert res.outcome == "refused" and res.failed_step == "select_site" and "unreachable" in res.reason
+    assert fake.calls == ["select_site"] and res.safing == []
+
+
 def test_stale_data_at_release_time_is_refused_and_made_safe() -> None:
     fake = FakeLauncher()
     seq = Sequencer(fake, SequencerConfig(max_data_age_s=3.0), now=lambda: fake.t)  # type: ignore[arg-type]

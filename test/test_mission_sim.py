@@ -72,6 +72,8 @@ def test_a_wheel_that_cannot_reach_speed_aborts_at_spin_up_and_leaves_the_launch
 def test_paper_80m_with_the_real_d12_is_refused_before_any_preload(repo: Path, tmp_path: Path) -> None:
     rep = sim(repo, tmp_path / "out", "--scenario", "paper_80m")
     assert rep["outcome"] == "refused" and rep["_status"] == 2, (rep["reason"], rep["_stderr"][-2000:])
-    assert "impulse" in rep["reason"] and "N*s" in rep["reason"]
-    assert [s["name"] for s in rep["steps"]] == ["select_site", "measure_range", "solve"]
+    # the selector screens every floor site through the solver (the D12 cannot soft-land 80 m down), or
+    # the solver refuses the measured site with the impulse numbers: either way before anything moved
+    assert ("unreachable" in rep["reason"]) or ("impulse" in rep["reason"] and "N*s" in rep["reason"])
+    assert rep["failed_step"] in ("select_site", "solve") and "preload" not in [s["name"] for s in rep["steps"]]
     assert rep["safing"] == []  # nothing moved, nothing to make safe

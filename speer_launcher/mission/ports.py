@@ -16,6 +16,10 @@ class StepError(RuntimeError):
     """A step's check failed; the message is the reason the mission result reports."""
 
 
+class RefusedError(StepError):
+    """The system refuses to launch before anything moved (no site qualifies, the plan is infeasible)."""
+
+
 class StepTimeoutError(StepError):
     """A step did not finish within its timeout."""
 

@@ -28,6 +28,7 @@ from speer_launcher.mission.ports import (
     OperatorAbortError,
     Plan,
     RangeReading,
+    RefusedError,
     Site,
     SpinHeld,
     StepError,
@@ -186,8 +187,11 @@ class Sequencer:
             res.release_time_s = self._step(res, "release", lambda t: p.release(t), lambda s: f"released at {s:.4f} s")
             res.released = True
         except StepError as exc:
-            res.outcome = "aborted"
             res.reason = str(exc) if not res.failed_step else res.reason
+            if isinstance(exc.__cause__, RefusedError) and res.failed_step in ("select_site", "measure_range", "solve"):
+                res.outcome = "refused"  # nothing has moved: nothing to make safe
+                return res
+            res.outcome = "aborted"
             self._safe(res)
             return res
         # After release: degrade, never abort the flight.

@@ -46,6 +46,7 @@ from speer_launcher.mission.ports import (
     OperatorAbortError,
     Plan,
     RangeReading,
+    RefusedError,
     Site,
     SpinHeld,
     StepError,
@@ -225,6 +226,8 @@ class RosPorts:
             req.use_hint, req.hint = True, self.node.goal_hint
         res = self.call("site_selector/select_site", SelectSite, req, timeout_s)
         if not res.success:
+            if "no acceptable site" in res.message:  # the selector answered: nothing in this pit qualifies
+                raise RefusedError(f"no landing site: {res.message}")
             raise StepError(f"no landing site: {res.message}")
         site = site_from_msg(res.site, res.message if res.message != "ok" else "")
         why = self.node.site_why(res)
