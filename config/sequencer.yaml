@@ -23,7 +23,7 @@ sequencer:
     compression_tolerance_m: 0.0005    # 0.5 mm (issue 10: preload within 0.5 mm)
     wheel_tolerance_frac: 0.01
     gyro_rest_samples: 50
-    gyro_rest_max_radps: 0.02
+    gyro_rest_max_radps: 0.1          # the spin node calibrates the residual itself; this catches a moving bot
     motor: D12
     max_abs_trim_s: 0.150
     trim_deadline_before_ignition_s: 1.0

@@ -86,7 +86,7 @@ PARAMS = (
     ParamSpec("gyro_rest_samples", 50, "bot gyro samples checked at rest before spin-up", min_value=5, max_value=10000),
     ParamSpec(
         "gyro_rest_max_radps",
-        0.02,
+        0.1,
         "rad/s, a resting bot's bias-corrected gyro must read below this",
         min_value=1e-4,
         max_value=1.0,
