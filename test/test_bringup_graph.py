@@ -57,7 +57,13 @@ def test_backend_override_and_ros_args(tmp_path: Path) -> None:
     assert "backend:=sf11_serial" in args and "use_sim_time:=true" in args
     solver = {e.name: e for e in g.nodes}["trajectory_solver"]
     sargs = ros_args(solver, g, use_sim_time=False)
-    assert 'model:="finite"' in sargs and 'motor:="D12"' in sargs  # from config/solver.yaml, as -p
+    import yaml
+
+    from speer_common.paths import config_dir
+
+    file_keys = yaml.safe_load((config_dir() / "solver.yaml").read_text())["trajectory_solver"]["ros__parameters"]
+    for key in file_keys:  # every value of config/solver.yaml reaches the node as -p (rcl ignores the file's
+        assert any(a.startswith(f"{key}:=") for a in sargs), key  # bare node key under /launcher)
     assert sargs.index('scenario:=""') < sargs.index('scenario:="test_pit_40m"')  # the graph's value wins
     assert "auto_angle:=true" in sargs
     assert not any(a.startswith("backend:=") for a in sargs)
