@@ -129,8 +129,14 @@ def test_a_failure_before_release_aborts_at_that_step_and_leaves_everything_safe
 
 
 def test_an_infeasible_plan_is_refused_before_anything_moves() -> None:
-    bad = Plan(0, False, "impulse needed 17.70 N*s > available 16.84 N*s (motor D12)", *([math.nan] * 3),
-               (math.nan, math.nan), *([math.nan] * 6))
+    bad = Plan(
+        0,
+        False,
+        "impulse needed 17.70 N*s > available 16.84 N*s (motor D12)",
+        *([math.nan] * 3),
+        (math.nan, math.nan),
+        *([math.nan] * 6),
+    )
     fake = FakeLauncher(solve=bad)
     res = run(fake)
     assert res.outcome == "refused" and res.failed_step == "solve" and "17.70" in res.reason
@@ -153,6 +159,20 @@ def test_a_result_outside_tolerance_is_a_failed_check(step: str, value: object, 
     res = run(fake)
     assert res.outcome == "aborted" and res.failed_step == step and words in res.reason
     assert fake.hardware == SAFE and "release" not in fake.calls
+
+
+def test_no_qualifying_site_is_a_refusal_before_anything_moves() -> None:
+    from speer_launcher.mission.ports import RefusedError
+
+    class NoSite(FakeLauncher):
+        def select_site(self, exclude, timeout_s):  # type: ignore[no-untyped-def]
+            self.calls.append("select_site")
+            raise RefusedError("no landing site: no acceptable site: unreachable 300")
+
+    fake = NoSite()
+    res = run(fake)
+    assert res.outcome == "refused" and res.failed_step == "select_site" and "unreachable" in res.reason
+    assert fake.calls == ["select_site"] and res.safing == []
 
 
 def test_stale_data_at_release_time_is_refused_and_made_safe() -> None:

@@ -16,6 +16,10 @@ class StepError(RuntimeError):
     """A step's check failed; the message is the reason the mission result reports."""
 
 
+class RefusedError(StepError):
+    """The system refuses to launch before anything moved (no site qualifies, the plan is infeasible)."""
+
+
 class StepTimeoutError(StepError):
     """A step did not finish within its timeout."""
 
@@ -46,6 +50,7 @@ class RangeReading:
     stddev_m: float
     count: int
     age_s: float = 0.0
+    point: tuple[float, float, float] | None = None  # m, launch frame: where the beam met the ground
 
 
 @dataclass(frozen=True)
@@ -66,6 +71,18 @@ class Plan:
     site_x_m: float
     site_z_m: float
     msg: Any = field(default=None, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class SpinHeld:
+    """What the spin node held. Closed on the bot's gyro, the wheels sit off the plan's nominal
+    speeds by the slip they remove, so the check is then the body rate's error, not the speeds."""
+
+    achieved_radps: tuple[float, float]
+    setpoint_radps: tuple[float, float]
+    body_rate_used: bool
+    rate_error_rel: float = math.nan
+    direction_error_rad: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -108,7 +125,7 @@ class MissionPorts(Protocol):
     def aim(self, plan: Plan, timeout_s: float) -> float: ...
     def preload(self, plan: Plan, timeout_s: float) -> float: ...
     def calibrate_gyro(self, timeout_s: float) -> None: ...
-    def spin_up(self, plan: Plan, timeout_s: float) -> tuple[float, float]: ...
+    def spin_up(self, plan: Plan, timeout_s: float) -> SpinHeld | tuple[float, float]: ...
     def arm(self, plan: Plan, timeout_s: float) -> None: ...
     def release(self, timeout_s: float) -> float: ...
     def exit_speed(self, plan: Plan, timeout_s: float) -> ExitSpeedReading: ...

@@ -28,7 +28,9 @@ from speer_launcher.mission.ports import (
     OperatorAbortError,
     Plan,
     RangeReading,
+    RefusedError,
     Site,
+    SpinHeld,
     StepError,
     TrackResult,
     TrimResult,
@@ -80,6 +82,8 @@ class SequencerConfig:
     elevation_tolerance_rad: float = math.radians(0.5)
     compression_tolerance_m: float = 0.0005
     wheel_tolerance_frac: float = 0.01
+    body_rate_tolerance_rel: float = 0.005  # issue 10: the plan's body rate within 0.5 %
+    body_direction_tolerance_rad: float = math.radians(0.2)  # and its direction within 0.2 deg
 
     def __post_init__(self) -> None:
         unknown = set(self.timeouts_s) - set(STEPS)
@@ -141,12 +145,22 @@ class Sequencer:
         res = MissionResult("aborted", "", "", [], [], released=False)
         p = self.ports
         try:
-            res.site = self._step(res, "select_site", lambda t: p.select_site(list(exclude_site_ids or []), t),
-                                  lambda s: f"site {s.site_id} at x={s.x_m:.2f} z={s.z_m:.2f} m, score {s.score:.2f}"
-                                  + (f" ({s.why})" if s.why else ""))
+            res.site = self._step(
+                res,
+                "select_site",
+                lambda t: p.select_site(list(exclude_site_ids or []), t),
+                lambda s: (
+                    f"site {s.site_id} at x={s.x_m:.2f} z={s.z_m:.2f} m, score {s.score:.2f}"
+                    + (f" ({s.why})" if s.why else "")
+                ),
+            )
             site = res.site
-            res.reading = self._step(res, "measure_range", lambda t: self._measure(site, t),
-                                     lambda r: f"{r.mean_m:.3f} m +- {r.stddev_m:.3f} (n={r.count})")
+            res.reading = self._step(
+                res,
+                "measure_range",
+                lambda t: self._measure(site, t),
+                lambda r: f"{r.mean_m:.3f} m +- {r.stddev_m:.3f} (n={r.count})",
+            )
             reading = res.reading
             range_time = self.now()
             plan = self._step(res, "solve", lambda t: p.solve(site, reading, t), _plan_text)
@@ -160,8 +174,9 @@ class Sequencer:
             self._step(res, "aim", lambda t: self._aim(plan, t), lambda a: f"elevation {math.degrees(a):.2f} deg")
             self._step(res, "preload", lambda t: self._preload(plan, t), lambda x: f"compression {x * 1e3:.2f} mm")
             self._step(res, "calibrate_gyro", p.calibrate_gyro, lambda _: "bot gyro bias calibrated at rest")
-            self._step(res, "spin_up", lambda t: self._spin(plan, t),
-                       lambda w: f"wheels {w[0]:.3f}, {w[1]:.3f} rad/s held")
+            self._step(
+                res, "spin_up", lambda t: self._spin(plan, t), lambda w: f"wheels {w[0]:.3f}, {w[1]:.3f} rad/s held"
+            )
             if dry_run:
                 res.failed_step, res.reason = "", "dry run: stopped before arming"
                 self._safe(res)
@@ -172,8 +187,11 @@ class Sequencer:
             res.release_time_s = self._step(res, "release", lambda t: p.release(t), lambda s: f"released at {s:.4f} s")
             res.released = True
         except StepError as exc:
-            res.outcome = "aborted"
             res.reason = str(exc) if not res.failed_step else res.reason
+            if isinstance(exc.__cause__, RefusedError) and res.failed_step in ("select_site", "measure_range", "solve"):
+                res.outcome = "refused"  # nothing has moved: nothing to make safe
+                return res
+            res.outcome = "aborted"
             self._safe(res)
             return res
         # After release: degrade, never abort the flight.
@@ -219,7 +237,22 @@ class Sequencer:
 
     def _spin(self, plan: Plan, timeout_s: float) -> tuple[float, float]:
         held = self.ports.spin_up(plan, timeout_s)
-        tol = self.config.wheel_tolerance_frac
+        cfg = self.config
+        if isinstance(held, SpinHeld):
+            if held.body_rate_used:
+                if not abs(held.rate_error_rel) <= cfg.body_rate_tolerance_rel:
+                    raise StepError(
+                        f"body rate {held.rate_error_rel:+.3%} off the plan "
+                        f"(tolerance {cfg.body_rate_tolerance_rel:.1%})"
+                    )
+                if not abs(held.direction_error_rad) <= cfg.body_direction_tolerance_rad:
+                    raise StepError(
+                        f"body rate direction {math.degrees(held.direction_error_rad):.3f} deg off the plan "
+                        f"(tolerance {math.degrees(cfg.body_direction_tolerance_rad):.2f} deg)"
+                    )
+                return held.achieved_radps
+            held = held.achieved_radps
+        tol = cfg.wheel_tolerance_frac
         for i, (got, want) in enumerate(zip(held, plan.wheel_speeds_radps, strict=True)):
             if not abs(got - want) <= tol * max(abs(want), 1e-3) + 1e-3:
                 raise StepError(f"wheel {i} held {got:.3f} rad/s, plan {want:.3f} rad/s (tolerance {tol:.1%})")
@@ -236,9 +269,16 @@ class Sequencer:
         assert plan is not None
         p = self.ports
         try:
-            res.exit_speed = self._step(res, "measure_exit_speed", lambda t: p.exit_speed(plan, t),
-                                        lambda e: f"{e.speed_mps:.4f} +- {e.sigma_mps:.4f} m/s ({e.source})"
-                                        if e.valid else f"invalid ({e.reason}): flying open loop")
+            res.exit_speed = self._step(
+                res,
+                "measure_exit_speed",
+                lambda t: p.exit_speed(plan, t),
+                lambda e: (
+                    f"{e.speed_mps:.4f} +- {e.sigma_mps:.4f} m/s ({e.source})"
+                    if e.valid
+                    else f"invalid ({e.reason}): flying open loop"
+                ),
+            )
             if not res.exit_speed.valid:
                 res.steps[-1].status = "open_loop"
         except StepError as exc:
@@ -273,9 +313,7 @@ class Sequencer:
             res.safing.append(action())
 
     # --- bookkeeping ------------------------------------------------------------------------------
-    def _step(
-        self, res: MissionResult, name: str, call: Callable[[float], Any], describe: Callable[[Any], str]
-    ) -> Any:
+    def _step(self, res: MissionResult, name: str, call: Callable[[float], Any], describe: Callable[[Any], str]) -> Any:
         index = STEPS.index(name)
         self.on_step(name, index, "started")
         t0 = self.now()
@@ -319,6 +357,5 @@ def _trim_text(t: TrimResult) -> str:
 
 def _track_text(t: TrackResult) -> str:
     return (
-        f"bot {t.final_state}, ignited={t.ignited}, {t.packets_received} packets "
-        f"({t.packets_lost} lost before repair)"
+        f"bot {t.final_state}, ignited={t.ignited}, {t.packets_received} packets ({t.packets_lost} lost before repair)"
     )

@@ -1,0 +1,503 @@
+"""Run one simulated mission: the world, the launcher graph and the bot as separate processes on a
+ROS domain of their own, the `launch_bot` action driven to its end, every topic recorded to MCAP.
+
+Processes (as on the real system, where the bot is another computer): `sim_world_node` (publishes
+/clock, time_scale x faster than wall time), `bringup --use-sim-time` (the launcher graph composed
+in one process, sim backends), `bot_node` (its own process, talking to the launcher only over the
+link). This process is the operator: it sends the goal, prints the feedback as progress on stderr,
+records, and collects the world's truth for the report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from speer_common.recording import McapRecorder, RecordingError
+from speer_common.ros_env import isolate
+
+
+class MissionError(RuntimeError):
+    """The mission could not be run (a process died at start, the graph never came up)."""
+
+
+@dataclass
+class MissionOptions:
+    scenario: str = "test_pit_40m"
+    seed: int = 1
+    time_scale: float = 4.0
+    out_dir: Path = Path("sim_out")
+    backends: dict[str, str] = field(default_factory=dict)
+    bot_backends: dict[str, str] = field(default_factory=dict)
+    world_params: dict[str, Any] = field(default_factory=dict)
+    bringup_config: str = ""
+    launcher_params: dict[str, Any] = field(default_factory=dict)  # "node.key" -> value
+    live: bool = False
+    live_port: int = 8765
+    start_timeout_s: float = 60.0  # wall s for the graph to come up
+    mission_timeout_s: float = 600.0  # wall s for the whole action
+    settle_s: float = 3.0  # sim s after the outcome for telemetry to finish
+    bots: int = 1  # a campaign: bots launched one after another to distinct sites
+    exclude_site_ids: list[int] = field(default_factory=list)
+    progress: TextIO | None = None
+    faults: dict[str, Any] = field(default_factory=dict)
+    link_ports: tuple[int, int] = (0, 0)  # (ground, bot) UDP ports, chosen at start
+
+
+def _exe(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return os.path.join(get_package_prefix("speer"), "lib", "speer", name)
+
+
+def _p(key: str, value: Any) -> list[str]:
+    if isinstance(value, bool):
+        value = "true" if value else "false"
+    return ["-p", f"{key}:={value}"]
+
+
+class Processes:
+    """The child processes of one mission, each with its log file; stop() leaves none running."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self._logs: list[Any] = []
+
+    def start(self, name: str, argv: list[str]) -> None:
+        log = open(self.log_dir / f"{name}.log", "wb")  # noqa: SIM115 - closed in stop()
+        self._logs.append(log)
+        self.procs[name] = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def restart(self, name: str, argv: list[str]) -> None:
+        p = self.procs.pop(name)
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+            try:
+                p.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=5.0)
+        self.start(name, argv)
+
+    def dead(self) -> dict[str, int]:
+        return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
+
+    def tail(self, name: str, n: int = 6) -> str:
+        try:
+            lines = (self.log_dir / f"{name}.log").read_text(errors="replace").strip().splitlines()
+        except OSError:
+            return ""
+        return " | ".join(lines[-n:])
+
+    def stop(self, timeout_s: float = 10.0) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGINT)
+        deadline = time.monotonic() + timeout_s
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=5.0)
+        for log in self._logs:
+            log.close()
+
+
+def free_udp_ports(n: int) -> list[int]:
+    """n distinct free UDP ports on loopback (the link of this run, never another run's)."""
+    import socket
+
+    socks, ports = [], []
+    for _ in range(n):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", 0))
+        socks.append(s)
+        ports.append(int(s.getsockname()[1]))
+    for s in socks:
+        s.close()
+    return ports
+
+
+def start_graph(opts: MissionOptions, procs: Processes) -> None:
+    world = [
+        _exe("sim_world_node"),
+        "--ros-args",
+        *_p("scenario", opts.scenario),
+        *_p("seed", opts.seed),
+        *_p("time_scale", float(opts.time_scale)),
+    ]
+    for k, v in opts.world_params.items():
+        world += _p(k, v)
+    procs.start("sim_world", world)
+    bringup = [_exe("bringup"), "--use-sim-time"]
+    if opts.bringup_config:
+        bringup += ["--config", opts.bringup_config]
+    for node, backend in opts.backends.items():
+        bringup += ["-b", f"{node}={backend}"]
+    # the launcher's own view of the pit (its map) is the scenario's; the world plays the truth
+    for node, key in (("trajectory_solver", "scenario"), ("site_selector", "scenario"), ("camera", "scenario")):
+        bringup += ["-p", f"{node}.{key}={opts.scenario}"]
+    ground_port, bot_port = free_udp_ports(2)
+    from speer_sim.world import scenario as scenario_mod
+
+    azimuth = scenario_mod.load(opts.scenario).launcher_pose.azimuth_rad
+    link = {
+        "sequencer.rover_backend": "sim",
+        "sequencer.rover_azimuth_rad": azimuth,
+        "camera.rate_hz": 0.2,  # the sim render is slow (seconds per frame): one survey image is enough
+        "ground_link.bind_host": "127.0.0.1",
+        "ground_link.bind_port": ground_port,
+        "ground_link.bot_host": "127.0.0.1",
+        "ground_link.bot_port": bot_port,
+        "ground_link.download_dir": str(opts.out_dir / "downlink"),
+    }
+    for node_key, value in {**link, **opts.launcher_params}.items():
+        bringup += ["-p", f"{node_key}={value}"]
+    procs.start("launcher", bringup)
+    opts.link_ports = (ground_port, bot_port)
+    procs.start("bot", bot_argv(opts, 0))
+
+
+def bot_argv(opts: MissionOptions, index: int) -> list[str]:
+    """bot_node for the index-th bot of the run: its own store (a new computer), the run's link ports."""
+    ground_port, bot_port = opts.link_ports
+    argv = [_exe("bot_node"), "--ros-args", "-r", "__ns:=/bot", *_p("use_sim_time", True)]
+    argv += [
+        *_p("link_bind_port", bot_port),
+        *_p("link_ground_host", "127.0.0.1"),
+        *_p("link_ground_port", ground_port),
+    ]
+    argv += [*_p("store_dir", str(opts.out_dir / f"bot{index + 1}_store")), *_p("scenario", opts.scenario)]
+    argv += _p("seed", opts.seed + index)
+    for k, v in opts.bot_backends.items():
+        argv += _p(k, v)
+    return argv
+
+
+def reset_world(node: Any, ex: Any) -> None:
+    """EVENT_RESET: the world takes a new bot into the launcher (the magazine is out of scope)."""
+    from speer_msgs.msg import ActuatorEvent
+
+    pub = node.create_publisher(ActuatorEvent, "/sim/actuator_events", 10)
+    ev = ActuatorEvent(event=ActuatorEvent.EVENT_RESET)
+    ev.header.stamp = node.get_clock().now().to_msg()
+    deadline = time.monotonic() + 5.0
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        ex.spin_once(timeout_sec=0.05)
+    pub.publish(ev)
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.05)
+    node.destroy_publisher(pub)
+
+
+def msg_to_dict(msg: Any) -> Any:
+    """A ROS message as plain data (for JSON): fields by name, arrays as lists."""
+    if hasattr(msg, "get_fields_and_field_types"):
+        return {k: msg_to_dict(getattr(msg, k)) for k in msg.get_fields_and_field_types()}
+    if isinstance(msg, list | tuple):
+        return [msg_to_dict(x) for x in msg]
+    if hasattr(msg, "tolist"):
+        return msg.tolist()
+    if isinstance(msg, bytes):
+        return list(msg)
+    return msg
+
+
+def stamp_s(stamp: Any) -> float:
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+class TruthCollector:
+    """The world's truth over ROS: trajectory samples, launch truth, touchdown (first floor contact)."""
+
+    def __init__(self, node: Any) -> None:
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        from std_msgs.msg import String
+
+        self.node = node
+        self.trajectory: list[tuple[float, ...]] = []
+        self._twist: Any = None
+        self.phase = ""
+        self.launch: dict[str, Any] = {}
+        self.touchdown: dict[str, Any] = {}
+        node.create_subscription(PoseStamped, "/sim/bot_pose", self.on_pose, 50)
+        node.create_subscription(TwistStamped, "/sim/bot_twist", self.on_twist, 50)
+        node.create_subscription(String, "/sim/bot_phase", self.on_phase, 50)
+        from sensor_msgs.msg import Image
+
+        self.overlay: Any = None
+        self.camera_frames = 0
+        node.create_subscription(Image, "/launcher/site_overlay", self.on_overlay, 2)
+        node.create_subscription(Image, "/launcher/camera/image_raw", self.on_camera, 2)
+        self._truth_sub: Any = None
+
+    def attach_launch_truth(self) -> None:
+        """Subscribe to /sim/launch_truth with whatever type the world advertises (read by field name)."""
+        if self._truth_sub is not None:
+            return
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+
+        from speer_common.ros_recorder import message_class
+
+        for topic, types in self.node.get_topic_names_and_types():
+            if topic == "/sim/launch_truth" and types:
+                qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+                self._truth_sub = self.node.create_subscription(message_class(types[0]), topic, self.on_launch, qos)
+
+    def on_camera(self, msg: Any) -> None:
+        self.camera_frames += 1
+
+    def on_overlay(self, msg: Any) -> None:
+        self.overlay = msg
+
+    def save_overlay(self, path: Path) -> bool:
+        """The site selector's last overlay image as PNG (candidates, rejects, the choice)."""
+        msg = self.overlay
+        if msg is None:
+            return False
+        import cv2
+        import numpy as np
+
+        channels = {"bgr8": 3, "rgb8": 3, "mono8": 1}.get(msg.encoding)
+        if channels is None:
+            return False
+        img = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(msg.height, msg.step)[:, : msg.width * channels]
+        img = img.reshape(msg.height, msg.width, channels) if channels == 3 else img.reshape(msg.height, msg.width)
+        if msg.encoding == "rgb8":
+            img = img[:, :, ::-1]
+        return bool(cv2.imwrite(str(path), img))
+
+    def on_launch(self, msg: Any) -> None:
+        self.launch = msg_to_dict(msg)
+        if msg.landed:  # the world's exact first contact (better than the pose samples)
+            p, v = msg.touchdown_position_m, msg.touchdown_velocity_mps
+            self.touchdown = {
+                "t_s": stamp_s(msg.touchdown_stamp),
+                "x_m": p.x,
+                "y_m": p.y,
+                "z_m": p.z,
+                "speed_mps": float(msg.touchdown_speed_mps),
+                "vz_mps": v.z,
+                "source": "launch_truth",
+            }
+
+    def new_launch(self) -> None:
+        self.launch, self.touchdown, self.trajectory = {}, {}, []
+
+    def snapshot(self) -> dict[str, Any]:
+        return {"launch": dict(self.launch), "touchdown": dict(self.touchdown), "trajectory": list(self.trajectory)}
+
+    def on_twist(self, msg: Any) -> None:
+        self._twist = msg
+
+    def on_phase(self, msg: Any) -> None:
+        self.phase = msg.data
+
+    def on_pose(self, msg: Any) -> None:
+        tw = self._twist
+        if tw is None or self.phase not in ("flying", "landed"):
+            return
+        p, v = msg.pose.position, tw.twist.linear
+        sample = (stamp_s(msg.header.stamp), p.x, p.y, p.z, v.x, v.y, v.z)
+        if self.phase == "flying":
+            self.trajectory.append(sample)
+        elif not self.touchdown and not self.launch.get("landed"):
+            last = self.trajectory[-1] if self.trajectory else sample
+            self.touchdown = {
+                "t_s": last[0],
+                "x_m": p.x,
+                "y_m": p.y,
+                "z_m": p.z,
+                "speed_mps": math.sqrt(last[4] ** 2 + last[5] ** 2 + last[6] ** 2),
+                "source": "pose",
+            }
+
+
+def run_mission(opts: MissionOptions) -> dict[str, Any]:
+    """Run the mission end to end and return the report (also written to out_dir/report.json)."""
+    import rclpy
+    from rclpy.action import ActionClient
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from speer_msgs.action import LaunchBot
+
+    from speer_common.ros_recorder import TopicRecorder
+    from speer_sim.campaign import mission_report
+
+    out = opts.out_dir
+    try:
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        recorder = McapRecorder(out / "mission.mcap")
+    except (OSError, RecordingError) as exc:
+        raise MissionError(f"cannot write to {out}: {exc}") from exc
+    progress = opts.progress or sys.stderr
+    domain = isolate()
+    procs = Processes(out / "logs")
+    wall0 = time.monotonic()
+    rclpy.init(args=[])
+    node = Node("mission_operator", parameter_overrides=[Parameter("use_sim_time", value=True)])
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    truth = TruthCollector(node)
+    topic_rec = TopicRecorder(node, recorder)
+    live = None
+    results: list[tuple[dict[str, Any], dict[str, Any]]] = []
+    try:
+        if opts.live:
+            from speer_sim.campaign.live_view import LiveView
+
+            live = LiveView(node, opts.live_port)
+            print(f"[sim] live view: connect Foxglove to ws://127.0.0.1:{opts.live_port}", file=progress, flush=True)
+        start_graph(opts, procs)
+        print(
+            f"[sim] domain {domain}: sim_world, launcher (composed), bot started; logs in {out / 'logs'}",
+            file=progress,
+            flush=True,
+        )
+        client = ActionClient(node, LaunchBot, "/launcher/sequencer/launch_bot")
+        deadline = time.monotonic() + opts.start_timeout_s
+        while not client.server_is_ready():
+            dead = procs.dead()
+            if dead:
+                name = next(iter(dead))
+                raise MissionError(f"{name} exited with status {dead[name]} at start: {procs.tail(name)}")
+            if time.monotonic() > deadline:
+                raise MissionError(
+                    f"the launcher graph did not come up within {opts.start_timeout_s:.0f} s "
+                    f"(no /launcher/sequencer/launch_bot); see {out / 'logs'}"
+                )
+            ex.spin_once(timeout_sec=0.1)
+            truth.attach_launch_truth()
+        # the survey image: the site selector has nothing to choose from before the first frame
+        _spin_until(
+            ex, lambda: truth.camera_frames > 0, opts.start_timeout_s * 2, "the camera's first image", procs, truth
+        )
+
+        def on_feedback(fb: Any) -> None:
+            f = fb.feedback
+            print(
+                f"[sim] {time.monotonic() - wall0:6.1f} s  {f.step_index + 1:2d}/{f.step_count} {f.step}: {f.detail}",
+                file=progress,
+                flush=True,
+            )
+
+        used_sites = list(opts.exclude_site_ids)
+        for bot_index in range(opts.bots):
+            if bot_index > 0:
+                # the next bot from the magazine: a new bot computer in the loaded world
+                print(f"[sim] bot {bot_index + 1}/{opts.bots}: loading the next bot", file=progress, flush=True)
+                reset_world(node, ex)
+                procs.restart("bot", bot_argv(opts, bot_index))
+                truth.new_launch()
+            goal = LaunchBot.Goal()
+            goal.exclude_site_ids = used_sites
+            send = client.send_goal_async(goal, feedback_callback=on_feedback)
+            _spin_until(ex, send.done, opts.mission_timeout_s, "the sequencer to accept the goal", procs, truth)
+            handle = send.result()
+            if not handle.accepted:
+                raise MissionError("the sequencer rejected the launch_bot goal (another mission running?)")
+            res_future = handle.get_result_async()
+            _spin_until(ex, res_future.done, opts.mission_timeout_s, "the mission to finish", procs, truth)
+            result = res_future.result().result
+            result_dict = {
+                "outcome": result.outcome,
+                "failed_step": result.failed_step,
+                "message": result.message,
+                "success": result.success,
+            }
+            try:
+                result_dict["record"] = json.loads(result.record_json) if result.record_json else {}
+            except json.JSONDecodeError:
+                result_dict["record"] = {}
+            if result_dict["record"].get("released"):
+                # let the world finish the flight (sim time); the landing is in the world's launch truth
+                t_end = node.get_clock().now().nanoseconds * 1e-9 + opts.settle_s
+                _spin_until(
+                    ex,
+                    lambda t_end=t_end: bool(truth.touchdown) and node.get_clock().now().nanoseconds * 1e-9 >= t_end,
+                    opts.mission_timeout_s,
+                    "touchdown truth",
+                    procs,
+                    truth,
+                    fail=False,
+                )
+            site_id = int(((result_dict["record"].get("site") or {}).get("site_id")) or 0)
+            if site_id:
+                used_sites.append(site_id)
+            results.append((result_dict, truth.snapshot()))
+    finally:
+        topic_rec.stop()
+        recorder.close()
+        if live is not None:
+            live.stop()
+        procs.stop()
+        ex.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    files = {
+        "recording": str(out / "mission.mcap"),
+        "report": str(out / "report.json"),
+        "plot": str(out / "trajectory.png"),
+        "logs": str(out / "logs"),
+    }
+    if truth.save_overlay(out / "site_overlay.png"):
+        files["site_overlay"] = str(out / "site_overlay.png")
+    reports = []
+    for k, (result_dict, snap) in enumerate(results):
+        bot_files = dict(files)
+        if k > 0:
+            bot_files["plot"] = str(out / f"trajectory_bot{k + 1}.png")
+        truth_d: dict[str, Any] = {
+            "launch": snap["launch"],
+            "touchdown": snap["touchdown"],
+            "telemetry_complete": _telemetry_complete(result_dict),
+        }
+        rep = mission_report.build_report(result_dict, truth_d, bot_files)
+        mission_report.plot_trajectory(
+            Path(bot_files["plot"]), snap["trajectory"], rep.get("site") or {}, rep.get("plan") or {}
+        )
+        reports.append(rep)
+    if not reports:
+        raise MissionError("no mission result")
+    rep = dict(reports[0])
+    if len(reports) > 1:
+        rep["campaign"] = reports
+        rep["sites"] = [r.get("site", {}).get("site_id") for r in reports]
+    rep["wall_time_s"] = round(time.monotonic() - wall0, 2)
+    rep["recorded_topics"] = dict(sorted(recorder.counts.items()))
+    (out / "report.json").write_text(json.dumps(rep, indent=2, default=str))
+    return rep
+
+
+def _telemetry_complete(result: dict[str, Any]) -> bool:
+    track = (result.get("record") or {}).get("track") or {}
+    return bool(track) and bool(track.get("telemetry_complete", track.get("packets_lost", 1) == 0))
+
+
+def _spin_until(
+    ex: Any, done: Any, timeout_s: float, what: str, procs: Processes, truth: TruthCollector, fail: bool = True
+) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not done():
+        dead = procs.dead()
+        if dead:
+            name = next(iter(dead))
+            raise MissionError(f"{name} exited with status {dead[name]} while waiting for {what}: {procs.tail(name)}")
+        if time.monotonic() > deadline:
+            if fail:
+                raise MissionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
+            return
+        ex.spin_once(timeout_sec=0.05)
+        truth.attach_launch_truth()
