@@ -11,6 +11,7 @@
 
   <!-- Exactly what the code imports at run time (test/test_dependencies.py checks both ways).
        Keys ending in -pip are defined in rosdep/speer.yaml; versions are pinned in requirements/. -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>

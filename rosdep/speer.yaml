@@ -26,3 +26,10 @@ python3-cfdp-py-pip:
   ubuntu:
     pip:
       packages: [cfdp-py]
+python3-foxglove-sdk-pip:
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]

@@ -179,11 +179,18 @@ def run_separate(graph: Graph, use_sim_time: bool, poll_s: float = 0.2) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     raw = list(sys.argv[1:] if argv is None else argv)
+    namespace = ""
     if "--ros-args" in raw:
+        ros = raw[raw.index("--ros-args") :]
         raw = raw[: raw.index("--ros-args")]
+        namespace = next((a.split(":=", 1)[1] for a in ros if a.startswith("__ns:=")), "")  # -r __ns:= moves the graph
     args = parse_args(raw)
     try:
         graph = load_graph(args.config or None, backend_overrides(args.backend), param_overrides(args.param))
+        if namespace:
+            import dataclasses
+
+            graph = dataclasses.replace(graph, namespace="/" + namespace.strip("/"))
     except GraphError as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2

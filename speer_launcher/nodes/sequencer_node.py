@@ -32,13 +32,13 @@ import numpy as np
 from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
-from speer_common.sensor_head import bearing, load_sensor_head
 
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
 from speer_common.motor import load_motor
 from speer_common.params import ParamSpec, declare
 from speer_common.paths import config_dir
+from speer_common.sensor_head import bearing, load_sensor_head
 from speer_common.trim import TrimPolicy
 from speer_launcher.mission.convert import plan_from_msg, record_dict, site_from_msg, solution_from_msg
 from speer_launcher.mission.ports import (
