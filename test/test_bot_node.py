@@ -85,7 +85,9 @@ class Rig:
         for k in range(k0, k1, 83):
             sl = slice(k, min(k + 83, k1))
             t, f, w = ts[sl], fs[sl], ws[sl]
-            msg = SimpleNamespace(t_s=t, ax=f[:, 0], ay=f[:, 1], az=f[:, 2], gx=w[:, 0], gy=w[:, 1], gz=w[:, 2])
+            msg = SimpleNamespace(
+                first_index=k, t_s=t, ax=f[:, 0], ay=f[:, 1], az=f[:, 2], gx=w[:, 0], gy=w[:, 1], gz=w[:, 2]
+            )
             self.node.on_sim_imu(msg)
             self.node.on_poll()
             self.events.append(self.ground.poll())
@@ -136,13 +138,16 @@ def test_a_simulated_flight_through_the_link(flight, tmp_path: Path, ros_context
     assert ack.accepted and rig.node.core.trim_s == pytest.approx(trim, abs=1e-12)
     rig.feed(world, RELEASE_S + 2.0, RELEASE_S + 9.0, until=lambda: rig.node.core.state == State.BURN)
     ign = rig.node.core.ignition
-    assert ign is not None and rig.node.igniter.fired_at == [ign.t_s]
+    # the sim igniter fires at the sample the core fired on plus the node's read latency after that
+    # sample became readable (here the block is read on arrival: processing time only)
+    assert ign is not None and len(rig.node.igniter.fired_at) == 1
+    assert 0.0 <= rig.node.igniter.fired_at[0] - ign.t_s < 0.05
     ideal = world[0].release_t + plan.ignition_time_s + trim  # true separation + plan + trim
     assert abs(ign.t_s - ideal) <= 1.0 / ODR
     spin_until(lambda: bool(got), 10.0, "EVENT_IGNITE on /sim/actuator_events")
     ev = got[0]
     assert ev.event == ActuatorEvent.EVENT_IGNITE
-    assert ev.header.stamp.sec + ev.header.stamp.nanosec * 1e-9 == pytest.approx(ign.t_s, abs=1e-9)
+    assert ev.header.stamp.sec + ev.header.stamp.nanosec * 1e-9 == pytest.approx(rig.node.igniter.fired_at[0], abs=1e-9)
     rig.node.on_telemetry()
     rig.events.append(rig.ground.poll())
     states = rig.telemetry(StateReport)

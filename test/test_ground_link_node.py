@@ -108,10 +108,11 @@ def test_telemetry_topics_and_image(setup: Any, make_node: Any, spin_until: Any)
 
     _, bot = setup
     probe = make_node("probe")
-    got: dict[str, list[Any]] = {"tm": [], "st": [], "imu": [], "img": [], "diag": []}
+    got: dict[str, list[Any]] = {"tm": [], "st": [], "imu": [], "raw": [], "img": [], "diag": []}
     probe.create_subscription(BotTelemetry, "/bot/telemetry", got["tm"].append, 100)
     probe.create_subscription(BotFlightState, "/bot/flight_state", got["st"].append, 100)
     probe.create_subscription(Imu, "/bot/imu", got["imu"].append, 100)
+    probe.create_subscription(Imu, "/bot/imu_raw", got["raw"].append, 100)
     probe.create_subscription(Image, "/bot/image", got["img"].append, 10)
     probe.create_subscription(DiagnosticArray, "/diagnostics", got["diag"].append, 10)
     spin_until(lambda: probe.count_publishers("/bot/telemetry") > 0, 20.0, "publisher")
@@ -126,16 +127,26 @@ def test_telemetry_topics_and_image(setup: Any, make_node: Any, spin_until: Any)
 
     def ready() -> bool:
         bot.poll()
-        return len(got["tm"]) >= 3 and bool(got["img"]) and len(got["imu"]) >= 2 and bool(got["st"])
+        return len(got["tm"]) >= 3 and bool(got["img"]) and got["imu"] and got["raw"] and bool(got["st"])
 
     spin_until(ready, 30.0, "telemetry, imu, state and image on ROS")
     st = got["st"][0]
     assert st.state == 2 and st.plan_id == 7 and st.inhibits.armed and not st.inhibits.launch_detected
     assert st.ignition_time_s == 2.25 and math.isnan(st.time_since_launch_s)
     assert st.transition_reason == "armed: authenticated arm for plan 7"
-    rate, imu = got["imu"][0], got["imu"][1]
+    # the bias-corrected rate stream and the raw samples on their own topics: never mixed
+    assert len(got["imu"]) == 1 and len(got["raw"]) == 1
+    rate, imu = got["imu"][0], got["raw"][0]
     assert rate.angular_velocity.z == 9.4 and rate.linear_acceleration_covariance[0] == -1.0
     assert imu.linear_acceleration.z == 9.81 and imu.header.frame_id == "bot"
+    # stamped with their measurement times mapped onto the launcher clock (clock_map.py), never later
+    # than their arrival: the telemetry copy carries the receive time in its header
+    def stamp(m: Any) -> float:
+        return m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec
+
+    for tm_msg in got["tm"]:
+        if tm_msg.apid in (packets.APID_IMU, packets.APID_RATE):
+            assert 0.0 < stamp(tm_msg.imu) <= stamp(tm_msg) + 1e-6
     tm = got["tm"][0]
     assert tm.apid == packets.APID_STATE and tm.rssi_dbm == -73.0 and tm.registration_status == 1
     assert tm.battery_voltage_v == 7.9 and tm.bot_time_s == 3.5

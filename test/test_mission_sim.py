@@ -2,16 +2,33 @@
 
 Each run starts the world, the composed launcher graph and the bot as separate processes on this
 test run's own ROS domain and walks the sequence; the recording is read back with an independent
-decoder. (A full closed-loop landing is not yet reliable: see the mission's closing note.)
+decoder. Landings are judged on the world's truth (its LaunchTruth), never on what the launcher or
+the bot believe; each fault drill must abort at its own step with the hardware left safe.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 from pathlib import Path
 from typing import Any
+
+import pytest
+
+STEPS = [
+    "select_site", "measure_range", "solve", "upload_plan", "aim", "preload", "calibrate_gyro", "spin_up", "arm",
+    "release", "measure_exit_speed", "uplink_trim", "track",
+]
+# every topic of the graph a mission must leave in its recording
+MISSION_TOPICS = (
+    "/clock", "/launcher/range", "/launcher/landing_site", "/launcher/site_overlay", "/launcher/camera/image_raw",
+    "/launcher/solution", "/launcher/preload_state", "/launcher/wheel_state", "/launcher/aim_state",
+    "/launcher/release", "/launcher/exit_speed", "/launcher/sequencer/status", "/bot/flight_state",
+    "/bot/telemetry", "/bot/imu", "/bot/imu_raw", "/bot/image", "/diagnostics", "/sim/launch_truth",
+    "/sim/bot_pose", "/sim/imu_samples", "/sim/actuator_events",
+)
 
 
 def sim(repo: Path, out: Path, *args: str, timeout: float = 420.0) -> dict[str, Any]:
@@ -77,3 +94,90 @@ def test_paper_80m_with_the_real_d12_is_refused_before_any_preload(repo: Path, t
     assert ("unreachable" in rep["reason"]) or ("impulse" in rep["reason"] and "N*s" in rep["reason"])
     assert rep["failed_step"] in ("select_site", "solve") and "preload" not in [s["name"] for s in rep["steps"]]
     assert rep["safing"] == []  # nothing moved, nothing to make safe
+
+
+def _assert_landed(rep: dict[str, Any]) -> None:
+    why = (rep.get("reason"), rep.get("failed_step"), rep.get("_stderr", "")[-1500:])
+    assert rep["outcome"] == "landed" and rep.get("_status", 0) == 0, why
+    assert rep["released"] and rep["touchdown_speed_mps"] <= 2.0, why
+    assert [s["name"] for s in rep["steps"]] == STEPS and all(s["status"] == "ok" for s in rep["steps"]), rep["steps"]
+    # the bot fired where its plan, the exit it measured and the accepted trim said, to a few IMU samples
+    assert abs(rep["ignition_error_ms"]) < 3.0, rep["ignition_error_ms"]
+    assert abs(rep["exit_speed_error_mps"]) < 0.1 and rep["trim"]["accepted"]
+    assert rep["landing_error_m"] < 4.0 and rep["telemetry_complete"]
+    assert rep["track"]["final_state"] == "SCIENCE" and rep["track"]["ignited"]
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_test_pit_40m_lands_closed_loop_through_the_graph(repo: Path, tmp_path: Path, seed: int) -> None:
+    rep = sim(repo, tmp_path / "out", "--seed", str(seed))
+    _assert_landed(rep)
+    files = rep["files"]
+    for key in ("plot", "site_overlay", "report", "recording"):
+        assert Path(files[key]).is_file() and Path(files[key]).stat().st_size > 0, key
+    if seed == 1:  # the recording reads back with an independent decoder, every topic in it
+        topics = read_topics(Path(files["recording"]))
+        missing = [t for t in MISSION_TOPICS if not topics.get(t)]
+        assert not missing, (missing, sorted(topics))
+        assert topics == rep["recorded_topics"] or all(topics[t] >= 1 for t in rep["recorded_topics"] if t in topics)
+
+
+def test_a_two_bot_campaign_lands_both_on_distinct_sites(repo: Path, tmp_path: Path) -> None:
+    rep = sim(repo, tmp_path / "out", "--seed", "3", "--bots", "2", timeout=700.0)
+    runs = rep["campaign"]
+    assert len(runs) == 2, rep.get("reason")
+    ids = [r["site"]["site_id"] for r in runs]
+    assert ids[0] != ids[1] and all(i > 0 for i in ids), ids
+    (x0, z0), (x1, z1) = ((r["site"]["x_m"], r["site"]["z_m"]) for r in runs)
+    assert math.hypot(x1 - x0, z1 - z0) > 0.5  # a distinct patch of floor, not the same site renamed
+    for r in runs:
+        _assert_landed({**r, "_status": 0})
+
+
+def _assert_safe_abort(rep: dict[str, Any], step: str) -> None:
+    why = (rep.get("reason"), rep.get("_stderr", "")[-2000:])
+    assert rep["outcome"] == "aborted" and rep["failed_step"] == step and rep["_status"] == 1, why
+    assert not rep["released"], why
+    names = [s["name"] for s in rep["steps"]]
+    assert names == STEPS[: names.index(step) + 1] and all(s["status"] == "ok" for s in rep["steps"][:-1])
+    # every safing action the launcher could take ran and none failed: the hardware is safe
+    assert rep["safing"] and not any("FAILED" in s for s in rep["safing"]), rep["safing"]
+    assert any(s.startswith("wheels stopped") for s in rep["safing"])
+
+
+def test_a_rangefinder_dropout_aborts_at_the_first_ranging_step(repo: Path, tmp_path: Path) -> None:
+    """The selector ranges every candidate it offers (line of sight): a rangefinder that returns
+    nothing stops the mission there, with the rangefinder's own account, before anything moves."""
+    rep = sim(repo, tmp_path / "out", "--param", "rangefinder.fault_dropout=1.0")
+    _assert_safe_abort(rep, "select_site")
+    assert "rangefinder" in rep["reason"] and "0 of" in rep["reason"], rep["reason"]
+
+
+def test_a_stepper_stall_aborts_at_preload_and_detensions(repo: Path, tmp_path: Path) -> None:
+    rep = sim(repo, tmp_path / "out", "--param", "preload.sim_stall_at_m=0.03")
+    _assert_safe_abort(rep, "preload")
+    assert "stall" in rep["reason"].lower(), rep["reason"]
+    assert any(s.startswith("spring detensioned") for s in rep["safing"]), rep["safing"]
+
+
+def test_a_failed_plan_upload_aborts_at_upload_plan(repo: Path, tmp_path: Path) -> None:
+    other = tmp_path / "other.key"
+    other.write_text("ab" * 32 + "\n")  # the bot holds another key: the launcher's commands are forgeries to it
+    other.chmod(0o600)
+    rep = sim(repo, tmp_path / "out", "--bot", f"link_key_file={other}")
+    _assert_safe_abort(rep, "upload_plan")
+
+
+def test_a_lost_link_during_spin_up_aborts_at_spin_up(repo: Path, tmp_path: Path) -> None:
+    rep = sim(repo, tmp_path / "out", "--link-outage-at", "spin_up")
+    _assert_safe_abort(rep, "spin_up")
+    # the bot's gyro stream is what the spin-up needs from the link: its loss is the reason given
+    assert rep["injected"] == ["link_outage"], rep["injected"]
+    assert "bot rate lost" in rep["reason"] or "rest samples" in rep["reason"], rep["reason"]
+
+
+def test_an_operator_abort_during_preload_detensions_the_spring(repo: Path, tmp_path: Path) -> None:
+    rep = sim(repo, tmp_path / "out", "--abort-at", "preload")
+    _assert_safe_abort(rep, "preload")
+    assert rep["injected"] == ["operator_abort"] and "operator abort" in rep["reason"], rep["reason"]
+    assert any(s.startswith("spring detensioned") for s in rep["safing"]), rep["safing"]

@@ -188,7 +188,8 @@ def test_an_ignition_stamped_at_the_clocks_now_lands_inside_the_physics_lag(  # 
     from speer_msgs.msg import ActuatorEvent, LaunchTruth
 
     node = _world(
-        ros_context, executor, clock_mode="lockstep", time_scale=10.0, tick_hz=20.0, physics_lag_ticks=lag_ticks
+        ros_context, executor, clock_mode="lockstep", time_scale=10.0, tick_hz=20.0, physics_lag_ticks=lag_ticks,
+        max_ignition_replay_s=0.0,  # the lag alone: no coast replay
     )
     peer = make_node("lag_peer")
     clocks: list[float] = []

@@ -175,3 +175,45 @@ def test_preload_events_follow_the_stepper_and_the_release_takes_the_last(nomina
         w.advance(w.t_s + 0.02)
     np.testing.assert_array_equal(w.record.exit_velocity_launch_mps, v_exit)
     assert w.bot().phase == "flying" and w.compression_m == 0.0
+
+
+def _flown_with_ignition(sc: scenario.Scenario, plan: Any, sent_late_by_s: float, replay_s: float) -> SimWorld:
+    """Fly to touchdown; the ignition (separation + ignition_time_s) reaches the world
+    `sent_late_by_s` after its stamp (the world already integrated past it), ticks of 10 ms."""
+    from speer_sim.world.world import EventPolicy
+
+    w = _load(sc, plan)
+    w.policy = EventPolicy(max_ignition_replay_s=replay_s)
+    w.submit("release", (), 1.2345, now_s=w.t_s)
+    t = 0.0
+    while w.record is None:
+        t += TICK_S
+        w.advance(t)
+    t_ign = w.record.separation_s + plan.ignition_time_s
+    while w.t_s < t_ign + sent_late_by_s:
+        t += TICK_S
+        w.advance(t)
+    w.submit("ignite", (), t_ign, now_s=w.t_s)
+    while w.record.touchdown_s is None and t < 60.0:
+        t += TICK_S
+        w.advance(t)
+    return w
+
+
+def test_a_late_ignition_is_replayed_from_the_coast_exactly_at_its_stamp(nominal) -> None:  # type: ignore[no-untyped-def]
+    """The bot decides from samples the world already integrated, so its ignition arrives a tick or
+    more behind the state: replayed from a coast snapshot, the flight is the one an on-time ignition
+    gives (same ignition instant, same touchdown to a micrometre); beyond the replay window it is refused."""
+    sc, plan = nominal
+    on_time = _flown_with_ignition(sc, plan, -0.05, replay_s=0.0)  # sent 50 ms ahead: queued
+    late = _flown_with_ignition(sc, plan, 0.137, replay_s=0.25)
+    assert on_time.record is not None and late.record is not None
+    assert late.replayed_ignitions == 1 and 0.137 <= late.max_ignition_replay_used_s < 0.15
+    assert late.record.ignition_s == on_time.record.ignition_s
+    # the replay steps from the snapshot on its own grid: the same flight to a micrometre
+    assert late.record.touchdown_s == pytest.approx(on_time.record.touchdown_s, abs=1e-7)
+    np.testing.assert_allclose(late.record.touchdown_v, on_time.record.touchdown_v, atol=1e-6)
+    np.testing.assert_allclose(late.record.touchdown_p, on_time.record.touchdown_p, atol=1e-6)
+    with pytest.raises(ActuatorEventError) as err:
+        _flown_with_ignition(sc, plan, 0.3, replay_s=0.25)
+    assert err.value.reason == "past"

@@ -8,6 +8,7 @@ t (N,) s, accel (N, 3) m/s^2 body-frame specific force, gyro (N, 3) rad/s.
 from __future__ import annotations
 
 import contextlib
+import math
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -60,6 +61,16 @@ class SimImu:
     _model: Any = None
     _rng: Any = None
     _last: tuple[FloatArray, FloatArray] | None = None
+    _arrivals: deque[tuple[float, float]] = field(default_factory=lambda: deque(maxlen=256))
+
+    def read_latency_s(self, t_s: float, now_s: float) -> float:
+        """How long after the sample at t_s became readable the node acted on it (its poll wait and
+        processing): the world hands samples over a tick after they happen, so a real bot's latency
+        from measurement to action is this, not now - t_s. 0 if the block is unknown."""
+        for t_last, arrival in self._arrivals:
+            if t_last >= t_s:
+                return max(0.0, now_s - arrival)
+        return 0.0
 
     def configure(self) -> None:
         from speer_sim.sensors.imu_model import ImuModel, ImuSpec
@@ -77,10 +88,13 @@ class SimImu:
     def close(self) -> None:
         self._queue.clear()
 
-    def feed(self, t: FloatArray, f_true: FloatArray, w_true: FloatArray) -> None:
-        """True samples from the world (its IMU grid, sim time)."""
+    def feed(self, t: FloatArray, f_true: FloatArray, w_true: FloatArray, arrival_s: float = math.nan) -> None:
+        """True samples from the world (its IMU grid, sim time); `arrival_s`: when the block reached
+        the node (its clock), the instant its samples became readable."""
         if self.dropout or t.size == 0:
             return
+        if math.isfinite(arrival_s):
+            self._arrivals.append((float(t[-1]), float(arrival_s)))
         if self._model is None:
             raise BackendError("sim IMU not configured", retriable=False)
         f = np.asarray(f_true, dtype=float) + np.asarray(self.offset_mps2)

@@ -23,10 +23,12 @@ Interface
   world's true samples; the sim IMU backend adds LSM6DSOX noise, bias, clipping, quantization) and
   `/sim/bot_pose` (geometry_msgs/PoseStamped, terrain frame, for the sim camera); publishes
   `/sim/actuator_events` (speer_msgs/ActuatorEvent EVENT_IGNITE, header.stamp = the IMU sample time
-  at which the core fired, sim time). /diagnostics (diagnostic_msgs): backend and core counters.
+  at which the core fired plus this node's read latency after that sample became readable, sim time:
+  the world replays the coast to apply it exactly there). /diagnostics (diagnostic_msgs): backend and core counters.
 - Parameters (read-only unless noted): imu_backend sim|lsm6dsox_i2c, igniter_backend sim|gpio,
   camera_backend sim|v4l2|none, modem_backend sim|ec25_serial, odr_hz (LSM6DSOX code, Hz),
-  poll_hz (Hz, core steps: rw), telemetry_hz, imu_telemetry_hz, gyro_stream_hz, camera_hz (Hz, rw),
+  poll_hz (Hz, core steps: rw), coast_poll_hz (Hz: from the launch pulse to ignition, so the
+  ignition waits at most one read; 1 kHz), telemetry_hz, imu_telemetry_hz, gyro_stream_hz, camera_hz (Hz, rw),
   modem_poll_s (s, rw), link_key_file, link_bind_port, link_ground_host, link_ground_port,
   store_dir, i2c_bus, i2c_address, imu_read_mode fifo|drdy, gpio_chip, igniter_line, fire_pulse_s
   (s), camera_device, modem_port, scenario (sim camera), seed (sim noise).
@@ -70,6 +72,10 @@ PARAMS = (
     ParamSpec("modem_backend", "sim", "LTE modem backend", choices=("sim", "ec25_serial"), read_only=True),
     ParamSpec("odr_hz", 1660.0, "IMU output data rate (Hz, LSM6DSOX code)", read_only=True, check=_odr_check),
     ParamSpec("poll_hz", 100.0, "IMU reads and core steps per second (Hz)", min_value=10.0, max_value=1000.0),
+    ParamSpec(
+        "coast_poll_hz", 1000.0, "IMU reads per second from tube exit to ignition (Hz): the ignition waits "
+        "at most one read", min_value=10.0, max_value=2000.0,
+    ),
     ParamSpec("telemetry_hz", 5.0, "state reports per second (Hz)", min_value=0.1, max_value=100.0),
     ParamSpec("imu_telemetry_hz", 50.0, "raw IMU samples sent per second (Hz)", min_value=0.0, max_value=1660.0),
     ParamSpec(
@@ -102,6 +108,17 @@ PARAMS = (
 )
 
 
+def _due(t: Any, next_t: float, period_s: float) -> list[int]:
+    """Indices of the samples of a sorted stamp block to stream: the first at or after next_t, then
+    the first at or after each previous pick + period_s."""
+    out: list[int] = []
+    i = int(np.searchsorted(t, next_t, side="left"))
+    while i < t.size:
+        out.append(i)
+        i = int(np.searchsorted(t, float(t[i]) + period_s, side="left"))
+    return out
+
+
 class BotNode(Node):
     def __init__(self, link: Any = None, **kwargs: Any) -> None:
         """link: an already built endpoint (tests); default: a BotLink from the link_* parameters."""
@@ -124,6 +141,8 @@ class BotNode(Node):
         self._last_reason = ""
         self._next_rate_t = -math.inf
         self._next_imu_t = -math.inf
+        self._next_sim_index: int | None = None
+        self._fast_poll = False
         self._frames = 0
         self._log_sent = False
         self.timer_poll = self.create_timer(1.0 / float(p["poll_hz"]), self.on_poll)
@@ -170,7 +189,9 @@ class BotNode(Node):
         except BackendError as exc:
             raise StartupError(f"IMU backend {name}: {exc}") from exc
         if isinstance(imu, SimImu):
-            self.create_subscription(ImuSamples, "/sim/imu_samples", self.on_sim_imu, 50)
+            # deep: the world's 1660 Hz grid in blocks at its tick rate; a block dropped here would
+            # be a sample gap the core must treat as an IMU fault (it safes the bot for good)
+            self.create_subscription(ImuSamples, "/sim/imu_samples", self.on_sim_imu, 1000)
         return imu
 
     def _make_igniter(self) -> IgniterBackend:
@@ -231,7 +252,15 @@ class BotNode(Node):
         f = np.column_stack([msg.ax, msg.ay, msg.az]).astype(float)
         w = np.column_stack([msg.gx, msg.gy, msg.gz]).astype(float)
         if t.size and f.shape == (t.size, 3) and w.shape == (t.size, 3):
-            self.imu.feed(t, f, w)
+            first = int(msg.first_index)
+            if self._next_sim_index is not None and first != self._next_sim_index:
+                self.health.count("sim_imu_blocks_lost")
+                self.get_logger().warning(
+                    f"/sim/imu_samples: expected sample {self._next_sim_index}, got {first} (transport dropped a block)"
+                )
+            self._next_sim_index = first + t.size
+            self.imu.feed(t, f, w, arrival_s=self.get_clock().now().nanoseconds * 1e-9)
+            self.on_poll()  # the block is the sim's data-ready interrupt: read it now, as a FIFO watermark would
         else:
             self.health.count("malformed_imu_samples")
 
@@ -271,8 +300,11 @@ class BotNode(Node):
             self.health.error(type(exc).__name__, f"IMU block refused: {exc}")
             return
         if res.ignition is not None:
+            t_fire = res.ignition.t_s
+            if isinstance(self.imu, SimImu):  # the sim igniter fires this node's latency after the sample
+                t_fire += self.imu.read_latency_s(t_fire, self.get_clock().now().nanoseconds * 1e-9)
             try:
-                self.igniter.fire(res.ignition.t_s)
+                self.igniter.fire(t_fire)
                 self.health.count("ignitions")
             except BackendError as exc:
                 self.health.error(type(exc).__name__, f"IGNITER FAILED: {exc}")
@@ -281,23 +313,32 @@ class BotNode(Node):
         self._stream(t, a, g)
 
     def _stream(self, t: Any, a: Any, g: Any) -> None:
+        """Every sample due in this block, one per stream period (a block spans as many periods as the
+        poll timer lagged: on a loaded Pi or at sim time-scale a poll reads many, and the spin loop
+        needs the stream's rate, not the poll's)."""
         from speer_common.link.packets import ImuSample, RateSample
 
         p = self.params
         rate_hz, imu_hz = float(p["gyro_stream_hz"]), float(p["imu_telemetry_hz"])
         if rate_hz > 0 and self.core.state in IN_LAUNCHER and self.core.gyro_calibrated:
             wc = self.core.corrected_gyro(g)
-            for i in np.nonzero(t >= self._next_rate_t)[0][:1]:  # the first sample due, then one per period
+            for i in _due(t, self._next_rate_t, 1.0 / rate_hz):
                 self.link.send_rate(RateSample(float(t[i]), (float(wc[i, 0]), float(wc[i, 1]), float(wc[i, 2]))))
                 self._next_rate_t = float(t[i]) + 1.0 / rate_hz
-        if imu_hz > 0 and t[-1] >= self._next_imu_t:
-            i = int(np.argmax(t >= self._next_imu_t))
-            acc, gyr = a[i], g[i]
-            self.link.send_imu(ImuSample(float(t[i]), tuple(map(float, acc)), tuple(map(float, gyr))))  # type: ignore[arg-type]
-            self._next_imu_t = float(t[i]) + 1.0 / imu_hz
+        if imu_hz > 0:
+            for i in _due(t, self._next_imu_t, 1.0 / imu_hz):
+                acc, gyr = a[i], g[i]
+                self.link.send_imu(ImuSample(float(t[i]), tuple(map(float, acc)), tuple(map(float, gyr))))  # type: ignore[arg-type]
+                self._next_imu_t = float(t[i]) + 1.0 / imu_hz
 
     def _on_transition(self, tr: Transition) -> None:
         self._last_reason = tr.reason
+        # (sim IMU: blocks are read on arrival, the poll timer only serves the link)
+        fast = tr.new in (State.LAUNCHED, State.COAST) and not isinstance(self.imu, SimImu)
+        if fast != self._fast_poll:  # read the FIFO fast while an ignition may be due, slow otherwise
+            self._fast_poll = fast
+            hz = float(self.params["coast_poll_hz" if fast else "poll_hz"])
+            self.timer_poll.timer_period_ns = round(1e9 / hz)
         self.get_logger().info(f"{tr.old.name} -> {tr.new.name} at {tr.t_s:.4f} s: {tr.reason}")
         self.on_telemetry()
         if tr.new in FLIGHT_OVER and not self._log_sent:

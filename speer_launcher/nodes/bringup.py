@@ -98,7 +98,36 @@ def compose(graph: Graph, use_sim_time: bool, context: Any = None) -> list[Any]:
         for node in nodes:
             node.destroy_node()
         raise
+    if use_sim_time:
+        share_clock(nodes)
     return nodes
+
+
+def share_clock(nodes: Sequence[Any]) -> int:
+    """One /clock subscription for the whole composed graph: the first node's time source drives
+    every node's clock. Why: rclpy gives each node with use_sim_time its own /clock subscription,
+    and each delivery costs a callback and a wait-set rebuild in the one executor; ten nodes at the
+    world's tick rate were half the composed process's CPU. Every node keeps use_sim_time true (what
+    `ros2 param get` reports stays true). Returns the subscriptions removed (0 where rclpy's
+    TimeSource lacks the attributes this relies on: then every node keeps its own)."""
+    if len(nodes) < 2:
+        return 0
+    master = getattr(nodes[0], "_time_source", None)
+    if master is None or not hasattr(master, "attach_clock"):
+        return 0
+    removed = 0
+    for node in nodes[1:]:
+        ts = getattr(node, "_time_source", None)
+        sub = getattr(ts, "_clock_sub", None)
+        clocks = getattr(ts, "_associated_clocks", None)
+        if ts is None or sub is None or not isinstance(clocks, set):
+            continue
+        node.destroy_subscription(sub)
+        ts._clock_sub = None
+        clocks.discard(node.get_clock())
+        master.attach_clock(node.get_clock())
+        removed += 1
+    return removed
 
 
 def run_composed(graph: Graph, use_sim_time: bool) -> int:

@@ -10,9 +10,14 @@ Publishes (absolute names):
   `packets_lost` = packets on that APID still missing now). header.stamp: ground receive time.
 - `/bot/flight_state` (speer_msgs/BotFlightState): live state packets only (a repaired one is
   history and would step the state back). header.stamp: receive time.
-- `/bot/imu` (sensor_msgs/Imu, frame "bot", body axes, rad/s and m/s^2): live IMU samples and the
-  bias-corrected gyro-rate stream the bot sends in the tube (spin loop input; a rate sample has
-  linear_acceleration_covariance[0] = -1: not measured). No orientation (covariance[0] = -1).
+- `/bot/imu` (sensor_msgs/Imu, frame "bot", body axes, rad/s): the bias-corrected gyro-rate stream
+  the bot sends in the tube, the spin loop's input (linear_acceleration_covariance[0] = -1: not
+  measured). `/bot/imu_raw` (sensor_msgs/Imu, rad/s and m/s^2): the live raw IMU samples (gyro not
+  bias-corrected: the imu_tools data_raw convention). Two topics, because a consumer that averages
+  the gyro must never mix corrected and uncorrected samples. Both are stamped with the sample's
+  *measurement* time mapped onto this node's clock (speer_common/link/clock_map.py: bot stamp +
+  the minimum of arrival - stamp over the last `clock_window_s`), not its arrival: the link's
+  latency bursts do not move the stamps. No orientation (covariance[0] = -1).
 - `/bot/image` (sensor_msgs/Image, bgr8, frame "bot_<camera>"): each camera JPEG delivered by CFDP,
   decoded with OpenCV, once. Other files (the flight log) are only written to `download_dir`.
 - `/diagnostics`: link health: age of the last packet, counters (received, repaired, duplicates
@@ -30,7 +35,8 @@ or may not have executed it, and the counter it carried can never be replayed la
 
 Parameters: key_file (relative = config dir; config/link.yaml says which key is which), bind_host,
 bind_port, bot_host, bot_port, download_dir, ack_timeout_s, command_retry_s, repair_period_s,
-inactivity_timeout_s (CFDP, our own), poll_period_s, link_timeout_s (diagnostics: silent link).
+inactivity_timeout_s (CFDP, our own), poll_period_s, link_timeout_s (diagnostics: silent link),
+clock_window_s (the bot-clock map's window).
 """
 
 from __future__ import annotations
@@ -51,6 +57,7 @@ from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
 from speer_common.health import Level
 from speer_common.link.auth import load_key
+from speer_common.link.clock_map import ClockMap
 from speer_common.link.commands import PLAN_FIELDS, Arm, Command, Disarm, PlanUpload, TrimCommand
 from speer_common.link.errors import KeyFileError
 from speer_common.link.files import CfdpConfig, ReceivedFile
@@ -76,8 +83,10 @@ SPECS = (
               read_only=True),
     ParamSpec("inactivity_timeout_s", 30.0, "CFDP: abandon a silent transaction after, s", min_value=1.0,
               max_value=3600.0, read_only=True),
-    ParamSpec("poll_period_s", 0.01, "link poll period, s", min_value=0.001, max_value=1.0, read_only=True),
+    ParamSpec("poll_period_s", 0.02, "link poll period, s", min_value=0.001, max_value=1.0, read_only=True),
     ParamSpec("link_timeout_s", 3.0, "diagnostics WARN when nothing heard for, s", min_value=0.1, max_value=600.0),
+    ParamSpec("clock_window_s", 10.0, "bot-clock map: minimum-delay window, s", min_value=0.5, max_value=600.0,
+              read_only=True),
 )
 
 
@@ -107,6 +116,8 @@ class GroundLinkNode(Node):
         self.pub_telemetry = self.create_publisher(BotTelemetry, "/bot/telemetry", 100)
         self.pub_state = self.create_publisher(BotFlightState, "/bot/flight_state", 10)
         self.pub_imu = self.create_publisher(Imu, "/bot/imu", 100)
+        self.pub_imu_raw = self.create_publisher(Imu, "/bot/imu_raw", 100)
+        self.clock_map = ClockMap(window_s=float(p["clock_window_s"]))
         self.pub_image = self.create_publisher(Image, "/bot/image", 5)
         # The service callbacks are coroutines that await the ack the poll timer delivers: they must
         # not share the timer's mutually exclusive group, or the timer never runs while they wait.
@@ -142,7 +153,10 @@ class GroundLinkNode(Node):
             self._file(f)
 
     def _publish(self, r: Received) -> None:
-        stamp = self.get_clock().now().to_msg()
+        now = self.get_clock().now()
+        stamp = now.to_msg()
+        if r.live:  # a repaired packet's arrival says nothing about the link's latency
+            self.clock_map.observe(float(r.payload.bot_time_s), now.nanoseconds * 1e-9)
         msg = BotTelemetry()
         msg.header.stamp = stamp
         msg.header.frame_id = "bot"
@@ -160,12 +174,24 @@ class GroundLinkNode(Node):
         else:
             msg.rssi_dbm = math.nan
         if isinstance(r.payload, ImuSample | RateSample):
-            msg.imu = self._imu(r.payload, stamp)
+            msg.imu = self._imu(r.payload, self._measured_stamp(float(r.payload.bot_time_s), stamp))
         self.pub_telemetry.publish(msg)
         if r.live and isinstance(r.payload, StateReport):
             self.pub_state.publish(msg.flight)
-        if r.live and isinstance(r.payload, ImuSample | RateSample):
+        if r.live and isinstance(r.payload, RateSample):
             self.pub_imu.publish(msg.imu)
+        elif r.live and isinstance(r.payload, ImuSample):
+            self.pub_imu_raw.publish(msg.imu)
+
+    def _measured_stamp(self, bot_time_s: float, fallback: Any) -> Any:
+        """The sample's measurement time on this node's clock (the receive stamp until the map has data)."""
+        from builtin_interfaces.msg import Time
+
+        t = self.clock_map.to_local(bot_time_s)
+        if not (math.isfinite(t) and t >= 0.0):
+            return fallback
+        sec = math.floor(t)
+        return Time(sec=int(sec), nanosec=min(round((t - sec) * 1e9), 999_999_999))
 
     @staticmethod
     def _flight(s: StateReport, stamp: Any) -> BotFlightState:

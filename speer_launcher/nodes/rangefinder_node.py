@@ -87,7 +87,8 @@ SPECS = (
     ParamSpec("fault_offset_m", 0.0, "sim: offset added to every range, m", min_value=-10.0, max_value=10.0),
 )
 
-POLL_HZ = 100.0  # the timer reads the port this often (the device sends at rate_hz)
+POLL_PER_READING = 2.5  # the timer reads the port 2.5x per device reading: < 0.4 periods of latency
+MIN_POLL_HZ = 20.0
 
 
 class RangefinderNode(Node):
@@ -116,7 +117,7 @@ class RangefinderNode(Node):
         self.last_range_m = math.nan
         self.configured = False
         self.try_configure()
-        self.timer = self.create_timer(1.0 / POLL_HZ, self.on_poll)
+        self.timer = self.create_timer(1.0 / max(POLL_PER_READING * float(p["rate_hz"]), MIN_POLL_HZ), self.on_poll)
 
     def _make_backend(self, name: str) -> RangefinderBackend:
         p = self.params

@@ -118,6 +118,21 @@ PARAMS = (
         read_only=True,
     ),
     ParamSpec(
+        "loader_backend",
+        "none",
+        "who sets the bot's loading attitude: sim (the sim world's EVENT_LOAD_ATTITUDE at aim) or none "
+        "(the loader and the latch timing do it mechanically)",
+        choices=("none", "sim"),
+        read_only=True,
+    ),
+    ParamSpec(
+        "rover_turn_settle_s",
+        1.0,
+        "s, wait after commanding a rover turn before pointing the rangefinder",
+        min_value=0.0,
+        max_value=60.0,
+    ),
+    ParamSpec(
         "rover_azimuth_rad",
         0.0,
         "rad, the rover's heading at start (sim: the scenario's)",
@@ -154,6 +169,8 @@ class RosPorts:
         self.trim_counter = 0
         self.release_time_s = math.nan
         self.site_id = 0
+        self._safing = False
+        self.arm_sent = False
 
     # --- waiting --------------------------------------------------------------------------------
     def now(self) -> float:
@@ -168,7 +185,7 @@ class RosPorts:
         wall_deadline = time.monotonic() + 3.0 * timeout_s + 10.0
         event = threading.Event()
         while not done():
-            if self.cancelled():
+            if self.cancelled() and not self._safing:  # safing itself is never cancelled
                 raise OperatorAbortError(f"operator abort during {what}")
             if self.now() > deadline or time.monotonic() > wall_deadline:
                 raise StepTimeoutError(f"{what}: no answer within {timeout_s:.1f} s")
@@ -241,6 +258,11 @@ class RosPorts:
                 f"{math.degrees(turn):+.2f} deg toward it (rover_backend none)"
             )
         self.node.turn_rover(turn)
+        # no heading feedback from the rover is modelled: give the turn its time before any beam goes
+        # out (a reading taken mid-turn hits the floor beside the site: a false range inconsistency)
+        t_done = self.now() + float(self.node.params["rover_turn_settle_s"])
+        self.wait(lambda: self.now() >= t_done, float(self.node.params["rover_turn_settle_s"]) + 5.0,
+                  "the rover to finish its turn")
         x = math.hypot(site.x_m, site.y_m)
         target = np.array([x, 0.0, site.z_m])
         head = self.node.sensor_head
@@ -328,6 +350,8 @@ class RosPorts:
             return s is not None and bool(s.at_target) and abs(s.target_elevation_rad - plan.launch_angle_rad) <= tol
 
         self.wait(settled, timeout_s, "the elevation servo to settle (aim_state.at_target)")
+        if node.params["loader_backend"] == "sim":
+            node.load_attitude(plan)
         return float(node.aim_state.elevation_rad)
 
     def preload(self, plan: Plan, timeout_s: float) -> float:
@@ -386,6 +410,7 @@ class RosPorts:
         from speer_msgs.srv import ArmBot
 
         req = ArmBot.Request(arm=True, plan_id=plan.plan_id, timeout_s=float(timeout_s))
+        self.arm_sent = True  # from here the bot may be armed, whatever the reply says
         res = self.call("ground_link_node/arm", ArmBot, req, timeout_s + 1.0)
         if not res.accepted:
             raise StepError(f"the bot did not arm: {res.message}")
@@ -488,10 +513,15 @@ class RosPorts:
 
     # --- safing ----------------------------------------------------------------------------------
     def _safe_call(self, what: str, name: str, type_: Any, request: Any, timeout_s: float = 30.0) -> str:
+        """One safing action. It runs to its end even when the operator's cancel is what aborted the
+        mission: a cancel stops the mission, never the making safe."""
+        self._safing = True
         try:
             res = self.call(name, type_, request, timeout_s)
         except StepError as exc:
             return f"{what} FAILED ({exc})"
+        finally:
+            self._safing = False
         ok = bool(getattr(res, "success", getattr(res, "accepted", False)))
         return f"{what}: {res.message}" if ok else f"{what} FAILED ({res.message})"
 
@@ -506,11 +536,17 @@ class RosPorts:
         return self._safe_call("spring detensioned", "preload/detension", Trigger, Trigger.Request(), 90.0)
 
     def disarm(self) -> str:
+        """Always sent. Unconfirmed (the link is down, the bot does not know our key) it is a failure only
+        if an arm was ever sent this mission: a bot never sent an arm cannot be armed (its core arms
+        only on an authenticated command), so it is safe without the ack."""
         from speer_msgs.srv import ArmBot
 
-        return self._safe_call(
+        out = self._safe_call(
             "bot disarmed", "ground_link_node/arm", ArmBot, ArmBot.Request(arm=False, timeout_s=5.0), 10.0
         )
+        if "FAILED" in out and not self.arm_sent:
+            return out.replace("bot disarmed FAILED", "bot never armed (no arm was sent; disarm unconfirmed:", 1) + ")"
+        return out
 
     def close_latch(self) -> str:
         from std_srvs.srv import Trigger
@@ -576,6 +612,24 @@ class SequencerNode(Node):
             callback_group=self.cb_group,
         )
         self.timer = self.create_timer(0.5, self.publish_status, callback_group=self.cb_group)
+
+    def load_attitude(self, plan: Plan) -> None:
+        """Sim loader: the bot sits in the wheels in the plan's loading attitude (speer_common/loading.py);
+        the world spins it from there with the wheels' real slips and releases it at the latch."""
+        from speer_msgs.msg import ActuatorEvent
+
+        from speer_common.loading import loading_attitude
+
+        m = plan.msg
+        q = loading_attitude(
+            float(m.thrust_axis_rad), float(m.cone_angle_rad), float(m.cone_phase_rad), float(m.spin_rate_radps),
+            float(m.ignition_time_s), (float(m.wheel_speeds_radps[0]), float(m.wheel_speeds_radps[1])),
+        )
+        xyzw = [float(q[1]), float(q[2]), float(q[3]), float(q[0])]
+        ev = ActuatorEvent(event=ActuatorEvent.EVENT_LOAD_ATTITUDE, value=xyzw)
+        ev.header.stamp = self.get_clock().now().to_msg()
+        self.rover_pub.publish(ev)
+        self.get_logger().info(f"loader: bot in the plan's attitude (w, x, y, z) {[round(float(c), 4) for c in q]}")
 
     def turn_rover(self, turn_rad: float) -> None:
         """Sim rover: the world takes the new heading (EVENT_SET_AZIMUTH, terrain frame) at its stamp."""
@@ -669,6 +723,7 @@ class SequencerNode(Node):
         goal = goal_handle.request
         self.goal_hint = goal.hint if goal.use_hint else None
         self.ports.goal_handle = goal_handle
+        self.ports.arm_sent = False  # per mission
         self.exit_reading = None
 
         def on_step(name: str, index: int, detail: str) -> None:

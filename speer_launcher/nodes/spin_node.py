@@ -20,7 +20,9 @@ ROS interface (names relative to the namespace; the sequencer uses the full name
 - service `/launcher/spin/stop` (std_srvs/Trigger): wheels to neutral now, any goal aborted.
 - topic `wheel_state` (speer_msgs/WheelState, `state_rate_hz`), `/diagnostics`.
 - subscribes `imu_topic` (default `/bot/imu`, sensor_msgs/Imu: the bot's bias-corrected gyro in
-  body axes, relayed by the ground link); samples are timed by their arrival on the node clock.
+  body axes, relayed by the ground link); a sample is timed by its header stamp (the ground link
+  stamps its measurement time mapped onto the launcher clock) when that stamp is set and not in
+  the future, else by its arrival on the node clock.
 - sim drive: publishes `/sim/actuator_events` (the world's topic) (EVENT_SET_WHEELS, the sim wheels' true speeds).
 
 Backends: `backend` = `sim` | `maestro_serial` (`port`, `baud`, `device`, `wheel_channels`);
@@ -36,10 +38,11 @@ nothing) runs feedback decode -> core (speer_launcher/spin/core.py) -> pulse wid
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Any
 
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
-from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import Imu
@@ -169,7 +172,10 @@ class SpinNode(Node):
         self.last_outcome: Outcome | None = None
         group = ReentrantCallbackGroup()
         self.state_pub = self.create_publisher(WheelState, "wheel_state", 10)
-        self.create_subscription(Imu, p["imu_topic"], self.on_imu, 50)
+        # the bot's rate arrives in its own group and only queues here: a busy control tick must
+        # never hold it back (a sample would look late and the rate lost); on_control drains it
+        self._gyro_in: deque[tuple[float, tuple[float, float, float]]] = deque(maxlen=2000)
+        self.create_subscription(Imu, p["imu_topic"], self.on_imu, 100, callback_group=MutuallyExclusiveCallbackGroup())
         self.action = ActionServer(
             self, SpinUp, "~/spin_up", execute_callback=self.execute, goal_callback=self._on_goal,
             cancel_callback=self._on_cancel, callback_group=group,
@@ -310,10 +316,19 @@ class SpinNode(Node):
     # --- callbacks -------------------------------------------------------------------------
     def on_imu(self, msg: Imu) -> None:
         w = msg.angular_velocity
-        self.core.add_gyro(self.now_s(), (w.x, w.y, w.z))
+        now = self.now_s()
+        st = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        t = st if 0.0 < st <= now + 0.01 else now  # unstamped or from the future: its arrival
+        self._gyro_in.append((t, (w.x, w.y, w.z)))
+
+    def _drain_gyro(self) -> None:
+        while self._gyro_in:
+            t, rate = self._gyro_in.popleft()
+            self.core.add_gyro(t, rate)
 
     def on_control(self) -> None:
         now = self.now_s()
+        self._drain_gyro()
         self._tick_no += 1
         if self.fault:
             return

@@ -130,7 +130,7 @@ def angle_between(a: Sequence[float], b: Sequence[float]) -> float:
     return math.atan2(norm3(cx) / (na * nb), c)
 
 
-GyroSample = tuple[float, Vec3]  # (arrival time on the node clock s, body rate rad/s as received)
+GyroSample = tuple[float, Vec3]  # (measurement time on the node clock s, body rate rad/s as received)
 
 
 class GyroLoop(Protocol):
@@ -215,7 +215,7 @@ class SpinCore:
 
     # --- inputs ----------------------------------------------------------------------------
     def add_gyro(self, t_s: float, rate: Vec3) -> None:
-        """A /bot/imu sample (body axes), timed by its arrival on the node clock."""
+        """A /bot/imu sample (body axes), timed by its measurement on the node clock (or its arrival)."""
         if not _finite(*rate):
             return
         self._last_gyro_t = t_s
@@ -418,8 +418,11 @@ class SpinCore:
             self.body_rate = self._mean_rate()
             if not self.gyro_fresh(now_s):
                 if goal is not None and goal.require_gyro:
+                    age = math.inf if self._last_gyro_t is None else now_s - self._last_gyro_t
                     return self._fail(
-                        f"bot rate lost on /bot/imu (no sample for {c.gyro_timeout_s:g} s); wheels stopped", now_s
+                        f"bot rate lost on /bot/imu (newest sample {age:.2f} s old > {c.gyro_timeout_s:g} s); "
+                        "wheels stopped",
+                        now_s,
                     )
                 self._note = "bot rate lost: held the last wheel setpoints"
                 self.gyro_used = False

@@ -7,8 +7,9 @@ nominal transfer of the plan's wheels, which is what the loader's attitude makes
 construction, spin_transfer.py). So the adapter hands SpinLoop a plan that carries only the spin
 (axis a = +x, omega = |target|, the starting wheel setpoints; every other field NaN: SpinLoop reads
 no other) and the loading attitude that turns the target's direction onto +x: SpinLoop's target is
-then exactly the goal's. Samples are timed by their arrival on the node clock, which is later than
-their measurement: the loop's settle time only grows by the link latency.
+then exactly the goal's. Samples are timed by their measurement, mapped onto the node clock by the
+ground link (arrival when unstamped): a latency burst cannot slip a pre-correction sample into the
+average of the next setpoint.
 """
 
 from __future__ import annotations

@@ -22,7 +22,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=1, help="the world's noise seed")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--out", default="sim_out", help="directory for the report, plots, recording and logs")
-    p.add_argument("--time-scale", type=float, default=4.0, help="sim seconds per wall second")
+    p.add_argument(
+        "--time-scale", type=float, default=1.0,
+        help="sim seconds per wall second (1: the launcher graph runs at its flight rates; faster starves a 2-core "
+        "machine: the composed launcher alone needs ~0.45 core at 1x)",
+    )
     p.add_argument("--live", action="store_true", help="serve the running mission to Foxglove (WebSocket)")
     p.add_argument("--live-port", type=int, default=8765)
     p.add_argument(
@@ -51,6 +55,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="a launcher node's parameter (config/bringup.yaml names), e.g. fault knobs",
     )
     p.add_argument("--timeout", type=float, default=600.0, help="wall seconds for the whole mission")
+    p.add_argument("--abort-at", default="", metavar="STEP",
+                   help="fault drill: the operator cancels the mission 1 s (sim) into this step")
+    p.add_argument("--link-outage-at", default="", metavar="STEP",
+                   help="fault drill: the bot link (through a relay) goes down both ways 1 s (sim) into this step")
 
 
 def _pairs(items: list[str], what: str) -> dict[str, Any]:
@@ -94,6 +102,11 @@ def run(args: argparse.Namespace) -> int:
         scenario.load(args.scenario)
     except scenario.ScenarioError as exc:
         return refused(args, f"scenario: {exc}")
+    from speer_launcher.mission.sequence import STEPS
+
+    for flag, step in (("--abort-at", args.abort_at), ("--link-outage-at", args.link_outage_at)):
+        if step and step not in STEPS:
+            return refused(args, f"{flag} {step!r} is not a mission step ({', '.join(STEPS)})")
     if not 0.05 <= args.time_scale <= 50.0:
         return refused(args, f"--time-scale {args.time_scale} outside [0.05, 50]")
     try:
@@ -113,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
             bots=args.bots,
             launcher_params={k: v for k, v in (item.split("=", 1) for item in args.param if "=" in item)},
             mission_timeout_s=args.timeout,
+            abort_at=args.abort_at,
+            link_outage_at=args.link_outage_at,
         )
         rep: dict[str, Any] = run_mission(opts)
     except (MissionError, StartupError, ValueError) as exc:

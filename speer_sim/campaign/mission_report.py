@@ -91,6 +91,7 @@ def build_report(result: dict[str, Any], truth: dict[str, Any], files: dict[str,
             for s in record.get("steps", [])
         ],
         "safing": record.get("safing", []),
+        "injected": list(result.get("injected", [])),  # fault drills the operator ran (mission_runner)
         "files": dict(files),
     }
     if out["outcome"] in ("landed", "hard_landing") and not out["reason"]:

@@ -2,10 +2,11 @@
 ROS domain of their own, the `launch_bot` action driven to its end, every topic recorded to MCAP.
 
 Processes (as on the real system, where the bot is another computer): `sim_world_node` (publishes
-/clock, time_scale x faster than wall time), `bringup --use-sim-time` (the launcher graph composed
-in one process, sim backends), `bot_node` (its own process, talking to the launcher only over the
-link). This process is the operator: it sends the goal, prints the feedback as progress on stderr,
-records, and collects the world's truth for the report.
+/clock in lockstep, time_scale sim seconds per wall second: 1 by default), `bringup --use-sim-time`
+(the launcher graph composed in one process, sim backends), `bot_node` (its own process, talking
+to the launcher only over the link). This process is the operator: it sends the goal, prints the
+feedback as progress on stderr, records, and collects the world's truth for the report. Fault
+drills (abort_at, link_outage_at) are the operator's: a cancel, or a relay cut in the bot link.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ class MissionError(RuntimeError):
 class MissionOptions:
     scenario: str = "test_pit_40m"
     seed: int = 1
-    time_scale: float = 4.0
+    time_scale: float = 1.0
     out_dir: Path = Path("sim_out")
     backends: dict[str, str] = field(default_factory=dict)
     bot_backends: dict[str, str] = field(default_factory=dict)
@@ -50,6 +51,10 @@ class MissionOptions:
     progress: TextIO | None = None
     faults: dict[str, Any] = field(default_factory=dict)
     link_ports: tuple[int, int] = (0, 0)  # (ground, bot) UDP ports, chosen at start
+    abort_at: str = ""  # the operator cancels the goal once this step has run abort_delay_s
+    link_outage_at: str = ""  # the link (relayed) goes down both ways once this step has run abort_delay_s
+    abort_delay_s: float = 1.0  # sim s into the step
+    relay: Any = None  # the UdpRelay between the bot and the launcher, when a link fault is asked for
 
 
 def _exe(name: str) -> str:
@@ -128,6 +133,20 @@ def free_udp_ports(n: int) -> list[int]:
     return ports
 
 
+WORLD_TICK_HZ = 100.0
+NO_FLIGHT_S = 10.0  # sim s after a reported release with the bot still loaded: the world refused it
+LAUNCHER_SLACK_S = 0.1
+
+
+def world_defaults(time_scale: float) -> dict[str, Any]:
+    """The world's clock for a mission: lockstep (sim time never jumps when a tick is late, so a
+    loaded machine slows the mission instead of starving its nodes), and the truth integrated
+    LAUNCHER_SLACK_S of sim time behind /clock, so a release stamped by a node whose clock lags
+    the world by up to that much still lands at its stamp."""
+    ticks = max(2, math.ceil(LAUNCHER_SLACK_S * WORLD_TICK_HZ / float(time_scale)))
+    return {"clock_mode": "lockstep", "tick_hz": WORLD_TICK_HZ, "physics_lag_ticks": ticks}
+
+
 def start_graph(opts: MissionOptions, procs: Processes) -> None:
     world = [
         _exe("sim_world_node"),
@@ -136,7 +155,7 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
         *_p("seed", opts.seed),
         *_p("time_scale", float(opts.time_scale)),
     ]
-    for k, v in opts.world_params.items():
+    for k, v in {**world_defaults(opts.time_scale), **opts.world_params}.items():
         world += _p(k, v)
     procs.start("sim_world", world)
     bringup = [_exe("bringup"), "--use-sim-time"]
@@ -148,28 +167,37 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
     for node, key in (("trajectory_solver", "scenario"), ("site_selector", "scenario"), ("camera", "scenario")):
         bringup += ["-p", f"{node}.{key}={opts.scenario}"]
     ground_port, bot_port = free_udp_ports(2)
+    ground_sees_bot_at, bot_sees_ground_at = bot_port, ground_port
+    if opts.link_outage_at:  # the link through a fault relay (speer_sim/emulators/udp_relay.py)
+        from speer_sim.emulators.udp_relay import UdpRelay
+
+        opts.relay = UdpRelay(ground_addr=("127.0.0.1", ground_port), bot_addr=("127.0.0.1", bot_port)).start()
+        ground_sees_bot_at = opts.relay.ground_side_address[1]
+        bot_sees_ground_at = opts.relay.bot_side_address[1]
     from speer_sim.world import scenario as scenario_mod
 
     azimuth = scenario_mod.load(opts.scenario).launcher_pose.azimuth_rad
     link = {
         "sequencer.rover_backend": "sim",
+        "sequencer.loader_backend": "sim",
         "sequencer.rover_azimuth_rad": azimuth,
         "camera.rate_hz": 0.2,  # the sim render is slow (seconds per frame): one survey image is enough
         "ground_link.bind_host": "127.0.0.1",
         "ground_link.bind_port": ground_port,
         "ground_link.bot_host": "127.0.0.1",
-        "ground_link.bot_port": bot_port,
+        "ground_link.bot_port": ground_sees_bot_at,
         "ground_link.download_dir": str(opts.out_dir / "downlink"),
     }
     for node_key, value in {**link, **opts.launcher_params}.items():
         bringup += ["-p", f"{node_key}={value}"]
     procs.start("launcher", bringup)
-    opts.link_ports = (ground_port, bot_port)
+    opts.link_ports = (bot_sees_ground_at, bot_port)
     procs.start("bot", bot_argv(opts, 0))
 
 
 def bot_argv(opts: MissionOptions, index: int) -> list[str]:
-    """bot_node for the index-th bot of the run: its own store (a new computer), the run's link ports."""
+    """bot_node for the index-th bot of the run: its own store (a new computer), the run's link ports
+    (link_ports: where the bot sends, where it listens)."""
     ground_port, bot_port = opts.link_ports
     argv = [_exe("bot_node"), "--ros-args", "-r", "__ns:=/bot", *_p("use_sim_time", True)]
     argv += [
@@ -385,8 +413,18 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
             ex, lambda: truth.camera_frames > 0, opts.start_timeout_s * 2, "the camera's first image", procs, truth
         )
 
+        injected: dict[str, float] = {}  # fault -> sim time it fires
+        fired: list[str] = []
+
+        def now_sim() -> float:
+            return float(node.get_clock().now().nanoseconds * 1e-9)
+
         def on_feedback(fb: Any) -> None:
             f = fb.feedback
+            if f.detail == "started":
+                for fault, step in (("operator_abort", opts.abort_at), ("link_outage", opts.link_outage_at)):
+                    if step and f.step == step and fault not in injected:
+                        injected[fault] = now_sim() + opts.abort_delay_s
             print(
                 f"[sim] {time.monotonic() - wall0:6.1f} s  {f.step_index + 1:2d}/{f.step_count} {f.step}: {f.detail}",
                 file=progress,
@@ -409,7 +447,21 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
             if not handle.accepted:
                 raise MissionError("the sequencer rejected the launch_bot goal (another mission running?)")
             res_future = handle.get_result_async()
-            _spin_until(ex, res_future.done, opts.mission_timeout_s, "the mission to finish", procs, truth)
+
+            def inject(handle: Any = handle) -> None:
+                for fault, t_fire in injected.items():
+                    if fault in fired or now_sim() < t_fire:
+                        continue
+                    fired.append(fault)
+                    print(f"[sim] injected: {fault.replace('_', ' ')} at {t_fire:.2f} s", file=progress, flush=True)
+                    if fault == "operator_abort":
+                        handle.cancel_goal_async()
+                    elif opts.relay is not None:
+                        opts.relay.faults.outage = True
+
+            _spin_until(
+                ex, res_future.done, opts.mission_timeout_s, "the mission to finish", procs, truth, on_spin=inject
+            )
             result = res_future.result().result
             result_dict = {
                 "outcome": result.outcome,
@@ -423,10 +475,18 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                 result_dict["record"] = {}
             if result_dict["record"].get("released"):
                 # let the world finish the flight (sim time); the landing is in the world's launch truth
-                t_end = node.get_clock().now().nanoseconds * 1e-9 + opts.settle_s
+                t_now = node.get_clock().now().nanoseconds * 1e-9
+                t_end, t_no_flight = t_now + opts.settle_s, t_now + NO_FLIGHT_S
+
+                def flown(t_end: float = t_end, t_no_flight: float = t_no_flight) -> bool:
+                    now = node.get_clock().now().nanoseconds * 1e-9
+                    if truth.phase in ("", "loaded") and now >= t_no_flight:
+                        return True  # the world never launched it (a refused release): nothing to wait for
+                    return bool(truth.touchdown) and now >= t_end
+
                 _spin_until(
                     ex,
-                    lambda t_end=t_end: bool(truth.touchdown) and node.get_clock().now().nanoseconds * 1e-9 >= t_end,
+                    flown,
                     opts.mission_timeout_s,
                     "touchdown truth",
                     procs,
@@ -436,6 +496,7 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
             site_id = int(((result_dict["record"].get("site") or {}).get("site_id")) or 0)
             if site_id:
                 used_sites.append(site_id)
+            result_dict["injected"] = list(fired)
             results.append((result_dict, truth.snapshot()))
     finally:
         topic_rec.stop()
@@ -443,6 +504,8 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
         if live is not None:
             live.stop()
         procs.stop()
+        if opts.relay is not None:
+            opts.relay.close()
         ex.shutdown(timeout_sec=2.0)
         node.destroy_node()
         rclpy.try_shutdown()
@@ -487,10 +550,19 @@ def _telemetry_complete(result: dict[str, Any]) -> bool:
 
 
 def _spin_until(
-    ex: Any, done: Any, timeout_s: float, what: str, procs: Processes, truth: TruthCollector, fail: bool = True
+    ex: Any,
+    done: Any,
+    timeout_s: float,
+    what: str,
+    procs: Processes,
+    truth: TruthCollector,
+    fail: bool = True,
+    on_spin: Any = None,
 ) -> None:
     deadline = time.monotonic() + timeout_s
     while not done():
+        if on_spin is not None:
+            on_spin()
         dead = procs.dead()
         if dead:
             name = next(iter(dead))

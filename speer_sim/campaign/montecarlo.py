@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from speer_common.config_files import load_bot, load_launcher
+from speer_common.loading import plan_loading_attitude
 from speer_common.paths import config_dir
 from speer_common.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution
 from speer_launcher.flight_dynamics.solver import SolverConfig
@@ -32,7 +33,7 @@ from speer_sim.campaign import baseline
 from speer_sim.campaign.bot_flight import fly_cores
 from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
 from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
-from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain, loading_attitude
+from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
 from speer_sim.dynamics.spring_launch import LaunchResult, launch, loss_scale_for
 from speer_sim.sensors.imu_model import G0
 from speer_sim.sensors.raycast import cast
@@ -292,12 +293,6 @@ class ExitState:
 
 # seconds added to each flown run's planned ignition time (s since separation); see fly_plans
 ExitHook = Callable[[ExitState], FloatArray]
-
-
-def plan_loading_attitude(p: LaunchSolution) -> FloatArray:
-    """The attitude the loader gives the bot for this plan's commands (spin_transfer.py)."""
-    cone = (p.thrust_axis_rad, p.cone_angle_rad, p.cone_phase_rad)
-    return loading_attitude(*cone, p.spin_rate_radps, p.ignition_time_s, p.wheel_speeds_radps)
 
 
 def _fly_split(

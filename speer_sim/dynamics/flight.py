@@ -10,6 +10,7 @@ is recomputed with one exact-length RK4 step from the step's start.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -261,6 +262,15 @@ class FlightStepper:
         self._knots: list[float] = []  # burn grid still ahead, absolute flight times
         self.touched = False
         self.touchdown_s = math.nan
+
+    def snapshot(self) -> FlightStepper:
+        """An independent copy of the integrated state (terrain and curve shared: both immutable),
+        for the world's late-ignition replay."""
+        c = copy.copy(self)
+        c.s = self.s.copy()
+        c.m0 = self.m0.copy()
+        c._knots = list(self._knots)
+        return c
 
     def ignite(self, t_s: float) -> None:
         """Motor fires at flight time t_s (>= the integrated time); ValueError says why not."""

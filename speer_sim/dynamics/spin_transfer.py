@@ -30,7 +30,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from speer_sim.dynamics.rigid_body import quat_from_matrix
+# the loading attitude is the launcher's command (the loader's, the latch timing's), defined once in
+# speer_common/loading.py: the world takes it as given and integrates what the wheels really do
+from speer_common.loading import loading_attitude, thrust_direction_at_ignition
+
+__all__ = ["body_rates", "launch_to_terrain", "loading_attitude", "thrust_direction_at_ignition"]
 
 FloatArray = NDArray[np.float64]
 
@@ -39,50 +43,6 @@ def launch_to_terrain(azimuth_rad: float) -> FloatArray:
     """Quaternion (4,) of Rz(azimuth): launch-frame vectors and attitudes into the terrain frame
     (q_terrain = launch_to_terrain(az) * q_launch)."""
     return np.array([math.cos(0.5 * azimuth_rad), 0.0, 0.0, math.sin(0.5 * azimuth_rad)])
-
-
-def _rot_axis(axis: FloatArray, angle: float) -> FloatArray:
-    """Rotation matrix about a unit axis (Rodrigues)."""
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]], dtype=float)
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
-
-
-def thrust_direction_at_ignition(thrust_axis_rad: float, cone_angle_rad: float, cone_phase_rad: float) -> FloatArray:
-    """b_z at ignition: cos(phi) a + sin(phi) (cos(alpha) p + sin(alpha) a x p)."""
-    a = np.array([math.cos(thrust_axis_rad), 0.0, math.sin(thrust_axis_rad)])
-    p = np.array([-math.sin(thrust_axis_rad), 0.0, math.cos(thrust_axis_rad)])
-    axp = np.cross(a, p)
-    return math.cos(cone_angle_rad) * a + math.sin(cone_angle_rad) * (
-        math.cos(cone_phase_rad) * p + math.sin(cone_phase_rad) * axp
-    )
-
-
-def loading_attitude(
-    thrust_axis_rad: float,
-    cone_angle_rad: float,
-    cone_phase_rad: float,
-    spin_rate_radps: float,
-    ignition_time_s: float,
-    wheel_speeds_radps: tuple[float, float],
-) -> FloatArray:
-    """Quaternion (body -> launch frame) of the bot as it leaves the launcher (t = 0)."""
-    a = np.array([math.cos(thrust_axis_rad), 0.0, math.sin(thrust_axis_rad)])
-    bz = thrust_direction_at_ignition(thrust_axis_rad, cone_angle_rad, cone_phase_rad)
-    bz /= np.linalg.norm(bz)
-    perp = a - float(a @ bz) * bz
-    w0, w1 = wheel_speeds_radps
-    if np.linalg.norm(perp) > 1e-9:
-        # roll: wheel-1 axis b_y on the side that makes (0, w1, w0) point along a
-        sign = 1.0 if (w1 * (w0 if abs(w0) > 1e-12 else 1.0)) >= 0.0 else -1.0
-        by = sign * perp / np.linalg.norm(perp)
-    else:  # cone angle zero: roll is free; keep b_y toward launch-frame +y
-        ref = np.array([0.0, 1.0, 0.0])
-        by = ref - float(ref @ bz) * bz
-        by /= np.linalg.norm(by)
-    bx = np.cross(by, bz)
-    r_ign = np.column_stack([bx, by, bz])
-    r_load = _rot_axis(a, -spin_rate_radps * ignition_time_s) @ r_ign
-    return quat_from_matrix(r_load)
 
 
 def body_rates(

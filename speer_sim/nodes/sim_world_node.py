@@ -9,7 +9,10 @@ ROS interface (names relative to the node's namespace unless absolute; SI units,
   a reason logged (throttled) and counted on /diagnostics (`count/rejected_events`,
   `count/refused_<reason>`, errors by exception name), the world running on: a release or ignition
   stamped zero (`unstamped`); any stamp behind the integrated state (`past`: the world never
-  rewinds), more than `max_event_age_s` behind now (`stale`) or more than `max_event_lead_s` ahead
+  rewinds; except an ignition up to `max_ignition_replay_s` behind it, which the world replays from
+  a coast snapshot and applies exactly at its stamp, counted as `count/replayed_ignitions`: the bot
+  decides from samples the world already integrated), more than `max_event_age_s` behind now
+  (`stale`) or more than `max_event_lead_s` ahead
   (`far_future`); non-finite or impossible values, an elevation outside the launcher's range, wheel
   speeds beyond twice the servo limit (`bad_value`, `missing_value`); an event impossible when its
   stamp comes (`in_tube`: ignition before separation, `not_launched`, `released`: a second release
@@ -34,7 +37,8 @@ ROS interface (names relative to the node's namespace unless absolute; SI units,
   the next release (a configuration event; refused with a bot released, `count/refused_released`).
 - Parameters: `scenario`, `seed`, `noise`, `imu_odr_hz`, `clock_mode`, `physics_lag_ticks`,
   `use_sim_time` read-only;
-  `tick_hz` (the timer is rebuilt on set), `time_scale`, `max_event_age_s`, `max_event_lead_s`
+  `tick_hz` (the timer is rebuilt on set), `time_scale`, `max_event_age_s`, `max_event_lead_s`,
+  `max_ignition_replay_s`
   settable, each checked against its range on set (a refused set is counted as
   `count/refused_parameter_sets`; the world keeps running).
 
@@ -105,6 +109,13 @@ PARAMS = (
         "events stamped more than this behind now are refused (sim s)",
         min_value=0.0,
         max_value=60.0,
+    ),
+    ParamSpec(
+        "max_ignition_replay_s",
+        0.25,
+        "an ignition stamped up to this far behind the integrated state is replayed from the coast (sim s; 0: refused)",
+        min_value=0.0,
+        max_value=2.0,
     ),
     ParamSpec(
         "max_event_lead_s",
@@ -183,7 +194,7 @@ class SimWorldNode(Node):
         self.phase_pub = self.create_publisher(String, "sim/bot_phase", 10)
         self.imu_pub = self.create_publisher(Imu, "sim/imu_truth", 10)
         self.range_pub = self.create_publisher(Range, "sim/range_truth", 10)
-        self.imu_samples_pub = self.create_publisher(ImuSamples, "sim/imu_samples", 50)
+        self.imu_samples_pub = self.create_publisher(ImuSamples, "sim/imu_samples", 1000)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.launch_truth_pub = self.create_publisher(LaunchTruth, "sim/launch_truth", latched)
         self.create_subscription(ActuatorEvent, "sim/actuator_events", self.on_event, 50)
@@ -194,7 +205,11 @@ class SimWorldNode(Node):
 
     # --- parameters ---------------------------------------------------------------------------------
     def _policy(self) -> EventPolicy:
-        return EventPolicy(float(self.params["max_event_age_s"]), float(self.params["max_event_lead_s"]))
+        return EventPolicy(
+            float(self.params["max_event_age_s"]),
+            float(self.params["max_event_lead_s"]),
+            float(self.params["max_ignition_replay_s"]),
+        )
 
     def _before_set_parameters(self, params: list[Any]) -> list[Any]:
         """Count and log every set that will be refused (out of range, wrong type: rclpy's descriptor
@@ -227,7 +242,7 @@ class SimWorldNode(Node):
         if "tick_hz" in names:
             self.destroy_timer(self.timer)
             self.timer = self.create_timer(1.0 / float(self.params["tick_hz"]), self.tick)
-        if names & {"max_event_age_s", "max_event_lead_s"}:
+        if names & {"max_event_age_s", "max_event_lead_s", "max_ignition_replay_s"}:
             self.world.policy = self._policy()
 
     def _lag_s(self) -> float:
@@ -258,6 +273,12 @@ class SimWorldNode(Node):
             return
         h.count("events")
         self._count_saturation()
+        if self.world.replayed_ignitions > self._replayed_seen:
+            self._replayed_seen = self.world.replayed_ignitions
+            h.count("replayed_ignitions")
+            h.set_value("ignition_replay_s", f"{self.world.max_ignition_replay_used_s:.6f}")
+
+    _replayed_seen = 0
 
     def _count_saturation(self) -> None:
         """Wheel commands the world clipped at the servo limit since the last look: counted, warned."""

@@ -34,6 +34,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -71,6 +72,13 @@ class EventPolicy:
 
     max_age_s: float = 0.5  # behind now by more: stale, refused
     max_lead_s: float = 120.0  # ahead of now by more: far future, refused
+    # an ignition stamped up to this far behind the integrated state is replayed from the coast
+    # (0: refused as past, like every other event). Why: the bot decides from IMU samples the world
+    # has already integrated, so its honest stamp (the sample it fired on + its own latency) is
+    # always a tick or so behind; refusing it, or applying it late, would move the ignition by the
+    # sim's pipeline instead of the bot's. The coast is replayed from a snapshot (gravity only);
+    # IMU samples already sent after the stamp stay as sent (at most this long without the burn).
+    max_ignition_replay_s: float = 0.0
 
 
 def _finite(event: str, values: FloatArray | tuple[float, ...]) -> None:
@@ -158,6 +166,9 @@ class SimWorld:
         self._seq = itertools.count()
         self._imu_k = 1  # next IMU sample index (t = k / odr), from the first sample after t = 0
         self._imu_out: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = []
+        self._applied_now: list[AppliedEvent] = []  # replayed ignitions, reported by the next advance
+        self.replayed_ignitions = 0
+        self.max_ignition_replay_used_s = 0.0
         self.reset()
 
     # --- the bot in the launcher ---------------------------------------------------------------
@@ -183,6 +194,7 @@ class SimWorld:
         self.stroke_s = math.nan
         self._state0: BodyState | None = None
         self._stepper: FlightStepper | None = None
+        self._coast_history: deque[tuple[float, FlightStepper]] = deque()  # (sim time, coast snapshot)
         self._imu: ImuTruth | None = None
         self.record: LaunchRecord | None = None
 
@@ -201,6 +213,10 @@ class SimWorld:
         stamp = math.nan if stamp_s is None else float(stamp_s)
         if not math.isfinite(stamp) or stamp <= 0.0:
             raise ActuatorEventError(f"{kind}: stamp {stamp_s} is not a sim time (> 0 s): unstamped", "unstamped")
+        if kind == "ignite" and self.t_s - self.policy.max_ignition_replay_s <= stamp < self.t_s:
+            self._ignite_replayed(stamp)
+            self._applied_now.append(AppliedEvent(kind, stamp))
+            return
         if stamp < self.t_s:
             raise ActuatorEventError(
                 f"{kind}: stamp {stamp:.6f} s is behind the world's state at {self.t_s:.6f} s (no rewind)", "past"
@@ -223,7 +239,7 @@ class SimWorld:
         """Integrate to sim time t_target, applying each queued event at its stamp on the way."""
         if not math.isfinite(t_target) or t_target < self.t_s:
             raise ValueError(f"advance to {t_target} s: behind the world's state at {self.t_s} s")
-        done: list[AppliedEvent] = []
+        done, self._applied_now = self._applied_now, []
         while self._queue and self._queue[0].stamp_s <= t_target:
             ev = heapq.heappop(self._queue)
             self._integrate_to(ev.stamp_s)
@@ -390,6 +406,50 @@ class SimWorld:
             float(st.efficiency[0]),
         )
 
+    def _ignite_replayed(self, stamp: float) -> None:
+        """Ignition at `stamp`, behind the integrated state: replay the coast from the latest
+        snapshot at or before it, ignite exactly there, integrate back to t_s."""
+        if self._stepper is None or self.release_t is None:
+            raise ActuatorEventError("ignite: the bot is still in the launcher (no release)", "not_launched")
+        if stamp < self.release_t:
+            raise ActuatorEventError(
+                f"ignite: at {stamp:.6f} s the bot is still in the tube (separation at {self.release_t:.6f} s)",
+                "in_tube",
+            )
+        base = None
+        for t_w, snap in reversed(self._coast_history):
+            if t_w <= stamp:
+                base = snap
+                break
+        if base is None or self._stepper.ignition_s is not None or self._stepper.touched:
+            raise ActuatorEventError(
+                f"ignite: stamp {stamp:.6f} s is behind the world's state at {self.t_s:.6f} s and no coast "
+                "snapshot covers it (no rewind)",
+                "past",
+            )
+        st = base.snapshot()
+        try:
+            st.advance_to(stamp - self.release_t)
+            st.ignite(stamp - self.release_t)
+        except ValueError as exc:
+            raise ActuatorEventError(f"ignite: {exc}", "ignition_refused") from exc
+        was_touched = self._stepper.touched
+        st.advance_to(self.t_s - self.release_t)
+        self._stepper = st
+        self._coast_history.clear()
+        self.replayed_ignitions += 1
+        self.max_ignition_replay_used_s = max(self.max_ignition_replay_used_s, self.t_s - stamp)
+        self.ignite_t = stamp
+        assert self._imu is not None and self.record is not None
+        self._imu.curve = self.sc.motor
+        self._imu.ignition_s = st.ignition_s or 0.0
+        self.record.ignition_s = stamp
+        if st.touched and not was_touched:
+            self._imu.touchdown_s = st.touchdown_s
+            self.record.touchdown_s = self.release_t + st.touchdown_s
+            self.record.touchdown_p = st.s.p[0].copy()
+            self.record.touchdown_v = st.s.v[0].copy()
+
     def _ignite(self) -> None:
         if self._stepper is None or self.release_t is None:
             raise ActuatorEventError("ignite: the bot is still in the launcher (no release)", "not_launched")
@@ -414,6 +474,12 @@ class SimWorld:
             return
         if self._stepper is not None and self.release_t is not None and t > self.release_t:
             st = self._stepper
+            replay = self.policy.max_ignition_replay_s
+            if replay > 0.0 and st.ignition_s is None and not st.touched:
+                hist = self._coast_history
+                hist.append((self.t_s, st.snapshot()))
+                while len(hist) > 1 and hist[1][0] <= t - replay:
+                    hist.popleft()
             was_touched = st.touched
             st.advance_to(t - self.release_t)
             if st.touched and not was_touched:
