@@ -13,6 +13,7 @@ import socket
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -250,3 +251,42 @@ def test_bot_follows_the_launcher_to_a_port_it_was_not_told(tmp_path: Path) -> N
     finally:
         bot.close()
         ground.close()
+
+
+def _imu_until(bot: BotLink, ground: GroundLink, n: int, timeout_s: float = 10.0) -> list[Any]:
+    out: list[Any] = []
+    deadline = time.monotonic() + timeout_s
+    while len(out) < n and time.monotonic() < deadline:
+        bot.poll()
+        out.extend(r for r in ground.poll().telemetry if r.apid == packets.APID_IMU)
+        time.sleep(0.002)
+    return out
+
+
+def test_a_second_bot_is_heard_only_after_the_operator_says_new_bot(tmp_path: Path) -> None:
+    """A campaign's next bot is another computer: its counts start again at 0 and its heartbeats at
+    its own boot number. Until the operator tells the ground link, they are the old bot's counts
+    again (duplicates, stale heartbeats) and nothing of it is delivered; after new_bot() it is heard."""
+    first, ground = make_pair(tmp_path)
+    for i in range(20):
+        first.send_imu(packets.ImuSample(i * 0.01, (0.0, 0.0, 9.8), (0.0, 0.0, 0.0)))
+    got = _imu_until(first, ground, 20)
+    assert len(got) == 20
+    first.close()
+    second = BotLink(KEY, BotLinkConfig(tmp_path / "store2", bind_host="127.0.0.1", bind_port=0,
+                                        ground_port=ground.local_port, heartbeat_period_s=0.2, cfdp=FAST_CFDP))
+    for i in range(5):
+        second.send_imu(packets.ImuSample(100.0 + i * 0.01, (0.0, 0.0, 9.8), (1.0, 0.0, 0.0)))
+    heard: list[Any] = []
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:
+        second.poll()
+        heard.extend(r for r in ground.poll().telemetry if r.apid == packets.APID_IMU)
+        time.sleep(0.002)
+    assert heard == [] and ground.stats["duplicates_dropped"] >= 5
+    assert ground.new_bot() == 0 and ground.stats["new_bot_sessions"] == 1
+    for i in range(5, 10):
+        second.send_imu(packets.ImuSample(100.0 + i * 0.01, (0.0, 0.0, 9.8), (1.0, 0.0, 0.0)))
+    heard = _imu_until(second, ground, 5)
+    assert len(heard) == 5 and all(r.payload.gyro_radps[0] == 1.0 and r.payload.bot_time_s >= 100.0 for r in heard)
+    second.close()

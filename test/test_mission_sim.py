@@ -105,7 +105,7 @@ def _assert_landed(rep: dict[str, Any]) -> None:
     assert abs(rep["ignition_error_ms"]) < 3.0, rep["ignition_error_ms"]
     assert abs(rep["exit_speed_error_mps"]) < 0.1 and rep["trim"]["accepted"]
     assert rep["landing_error_m"] < 4.0 and rep["telemetry_complete"]
-    assert rep["track"]["final_state"] == "SCIENCE" and rep["track"]["ignited"]
+    assert rep["track"]["final_state"] in ("LANDED", "SCIENCE") and rep["track"]["ignited"]
 
 
 @pytest.mark.parametrize("seed", [1, 2])

@@ -176,6 +176,19 @@ class GroundLink:
     def local_port(self) -> int:
         return int(self.sock.getsockname()[1])
 
+    def new_bot(self) -> int:
+        """The operator loaded another bot: forget the last one's telemetry counts, heartbeat counter
+        and unacknowledged commands (the new bot's counts start again at 0 and its heartbeats at its
+        own boot number). An operator action, never inferred from packets: a replayed old heartbeat
+        must not be able to reset the session. Returns the commands dropped unacknowledged."""
+        dropped = len(self._pending)
+        self._pending.clear()
+        self._heartbeat_guard = ReplayGuard()
+        self._tracks = {a: _ApidTrack() for a in STORED_APIDS}
+        self.last_heard_s, self.last_status = None, None
+        self.stats["new_bot_sessions"] += 1
+        return dropped
+
     def missing(self, apid: int) -> int:
         return len(self._tracks[apid].missing)
 

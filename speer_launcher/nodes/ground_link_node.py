@@ -32,6 +32,9 @@ or may not have executed it, and the counter it carried can never be replayed la
 - `~/arm` (speer_msgs/ArmBot): arm=true arms for plan_id, arm=false disarms -> accepted, message,
   the inhibits from the ack (armed) and the latest state packet (the others).
 - `~/trim` (speer_msgs/SendTrim): IgnitionTrim (times from separation) -> accepted, message.
+- `~/new_bot` (std_srvs/Trigger): the operator loaded another bot (a campaign): the last bot's
+  telemetry counts, heartbeat counter, pending commands and clock map are forgotten. Only ever an
+  operator action: a packet can never reset the session (a replayed heartbeat would).
 
 Parameters: key_file (relative = config dir; config/link.yaml says which key is which), bind_host,
 bind_port, bot_host, bot_port, download_dir, ack_timeout_s, command_retry_s, repair_period_s,
@@ -52,6 +55,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import Image, Imu
 from speer_msgs.msg import BotFlightState, BotTelemetry
 from speer_msgs.srv import ArmBot, SendTrim, UploadPlan
+from std_srvs.srv import Trigger
 
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
@@ -125,6 +129,7 @@ class GroundLinkNode(Node):
         self.create_service(UploadPlan, "~/upload_plan", self.on_upload_plan, callback_group=commands)
         self.create_service(ArmBot, "~/arm", self.on_arm, callback_group=commands)
         self.create_service(SendTrim, "~/trim", self.on_trim, callback_group=commands)
+        self.create_service(Trigger, "~/new_bot", self.on_new_bot)
         self.diagnostics = DiagnosticsPublisher(self, "link", f"udp:{cfg.bind_port}")
         self.diagnostics.health.set_value("key", self.key.describe())
         self._waiters: dict[int, Future] = {}
@@ -182,6 +187,15 @@ class GroundLinkNode(Node):
             self.pub_imu.publish(msg.imu)
         elif r.live and isinstance(r.payload, ImuSample):
             self.pub_imu_raw.publish(msg.imu)
+
+    def on_new_bot(self, _req: Any, response: Any) -> Any:
+        dropped = self.link.new_bot()
+        self.clock_map = ClockMap(window_s=float(self.params["clock_window_s"]))
+        self.latest_state = None
+        response.success = True
+        response.message = f"new bot session: counts, heartbeat guard and clock map reset; {dropped} commands dropped"
+        self.get_logger().info(response.message)
+        return response
 
     def _measured_stamp(self, bot_time_s: float, fallback: Any) -> Any:
         """The sample's measurement time on this node's clock (the receive stamp until the map has data)."""

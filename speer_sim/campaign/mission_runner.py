@@ -229,6 +229,24 @@ def reset_world(node: Any, ex: Any) -> None:
     node.destroy_publisher(pub)
 
 
+def new_bot_session(node: Any, ex: Any) -> None:
+    """The operator tells the ground link another bot is loaded (its counts start again)."""
+    from std_srvs.srv import Trigger
+
+    cli = node.create_client(Trigger, "/launcher/ground_link_node/new_bot")
+    deadline = time.monotonic() + 10.0
+    while not cli.service_is_ready():
+        if time.monotonic() > deadline:
+            raise MissionError("ground link new_bot service not available")
+        ex.spin_once(timeout_sec=0.05)
+    fut = cli.call_async(Trigger.Request())
+    while not fut.done():
+        if time.monotonic() > deadline:
+            raise MissionError("ground link new_bot: no answer within 10 s")
+        ex.spin_once(timeout_sec=0.05)
+    node.destroy_client(cli)
+
+
 def msg_to_dict(msg: Any) -> Any:
     """A ROS message as plain data (for JSON): fields by name, arrays as lists."""
     if hasattr(msg, "get_fields_and_field_types"):
@@ -437,6 +455,7 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                 # the next bot from the magazine: a new bot computer in the loaded world
                 print(f"[sim] bot {bot_index + 1}/{opts.bots}: loading the next bot", file=progress, flush=True)
                 reset_world(node, ex)
+                new_bot_session(node, ex)
                 procs.restart("bot", bot_argv(opts, bot_index))
                 truth.new_launch()
             goal = LaunchBot.Goal()
