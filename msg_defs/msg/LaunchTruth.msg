@@ -14,6 +14,8 @@ float64 exit_speed_mps                     # m/s, |exit_velocity_mps|
 geometry_msgs/Vector3 body_rate_radps      # rad/s, true body rate at separation, body axes (wheels, with slip)
 geometry_msgs/Quaternion exit_attitude     # body -> launch frame at separation
 float64 spring_efficiency                  # stroke's own efficiency: 1 - (dissipated work / stored energy)
+float64 launch_azimuth_rad                 # rad, the launch frame's x from the terrain frame's x at the release
+                                           # (the rover's heading): terrain = Rz(launch_azimuth_rad) launch
 bool ignited                               # the motor has ignited (ignition_stamp valid)
 builtin_interfaces/Time ignition_stamp     # igniter fired (the EVENT_IGNITE stamp, applied at it)
 float64 ignition_time_s                    # s, ignition_stamp - separation_stamp

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -142,6 +143,8 @@ class BotNode(Node):
         self._next_rate_t = -math.inf
         self._next_imu_t = -math.inf
         self._next_sim_index: int | None = None
+        self._camera_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="bot_camera")
+        self._camera_job: Future[Any] | None = None
         self._fast_poll = False
         self._frames = 0
         self._log_sent = False
@@ -291,6 +294,7 @@ class BotNode(Node):
         if t.size:
             self._step(t, a, g)
         self.igniter.service(self.core.last_t)
+        self._collect_frame()
         self._serve_link()
 
     def _step(self, t: Any, a: Any, g: Any) -> None:
@@ -434,14 +438,26 @@ class BotNode(Node):
         self.health.set_value("held_inhibit", self.core.held_inhibit() or "none")
 
     def on_camera(self) -> None:
+        """Start a capture on the camera's own thread (a capture takes tens to hundreds of ms: a v4l2
+        read, the sim render): the IMU path, whose samples time the ignition, never waits for it."""
+        self._collect_frame()
         if (
             self.camera is None
             or float(self.params["camera_hz"]) <= 0.0
             or self.core.state in (State.SAFE, State.PLAN_LOADED)
+            or self._camera_job is not None
         ):
             return
+        self._camera_job = self._camera_pool.submit(self.camera.read)
+
+    def _collect_frame(self) -> None:
+        """A finished capture is stored and sent from the node's thread (the link is not shared)."""
+        job = self._camera_job
+        if job is None or not job.done():
+            return
+        self._camera_job = None
         try:
-            frame = self.camera.read()
+            frame = job.result()
         except BackendError as exc:
             self.health.error(type(exc).__name__, f"camera: {exc}")
             return
@@ -463,6 +479,7 @@ class BotNode(Node):
             self.igniter.safe()
             self.igniter.close()
         finally:
+            self._camera_pool.shutdown(wait=True, cancel_futures=True)
             for dev in (self.imu, self.camera, self.modem):
                 if dev is not None:
                     try:

@@ -82,7 +82,8 @@ class Processes:
         self._logs.append(log)
         self.procs[name] = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
 
-    def restart(self, name: str, argv: list[str]) -> None:
+    def end(self, name: str) -> None:
+        """Stop one process (SIGINT, then SIGKILL after 10 s)."""
         p = self.procs.pop(name)
         if p.poll() is None:
             os.killpg(p.pid, signal.SIGINT)
@@ -91,6 +92,9 @@ class Processes:
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait(timeout=5.0)
+
+    def restart(self, name: str, argv: list[str]) -> None:
+        self.end(name)
         self.start(name, argv)
 
     def dead(self) -> dict[str, int]:
@@ -267,12 +271,13 @@ def stamp_s(stamp: Any) -> float:
 class TruthCollector:
     """The world's truth over ROS: trajectory samples, launch truth, touchdown (first floor contact)."""
 
-    def __init__(self, node: Any) -> None:
+    def __init__(self, node: Any, azimuth_rad: float = 0.0) -> None:
         from geometry_msgs.msg import PoseStamped, TwistStamped
         from std_msgs.msg import String
 
         self.node = node
-        self.trajectory: list[tuple[float, ...]] = []
+        self.trajectory: list[tuple[float, ...]] = []  # (t, x, y, z, vx, vy, vz), launch frame
+        self.azimuth_rad = azimuth_rad  # the current launch's frame (terrain = Rz(az) launch)
         self._twist: Any = None
         self.phase = ""
         self.launch: dict[str, Any] = {}
@@ -280,6 +285,10 @@ class TruthCollector:
         node.create_subscription(PoseStamped, "/sim/bot_pose", self.on_pose, 50)
         node.create_subscription(TwistStamped, "/sim/bot_twist", self.on_twist, 50)
         node.create_subscription(String, "/sim/bot_phase", self.on_phase, 50)
+        from speer_msgs.msg import ActuatorEvent
+
+        self._EVENT_SET_AZIMUTH = ActuatorEvent.EVENT_SET_AZIMUTH
+        node.create_subscription(ActuatorEvent, "/sim/actuator_events", self.on_event, 50)
         from sensor_msgs.msg import Image
 
         self.overlay: Any = None
@@ -324,14 +333,23 @@ class TruthCollector:
             img = img[:, :, ::-1]
         return bool(cv2.imwrite(str(path), img))
 
+    def to_launch_frame(self, x: float, y: float) -> tuple[float, float]:
+        """A terrain-frame (x, y) in the launch frame of this launch (the plan's and the site's frame)."""
+        az = self.azimuth_rad
+        c, s = math.cos(az), math.sin(az)
+        return c * x + s * y, -s * x + c * y
+
     def on_launch(self, msg: Any) -> None:
         self.launch = msg_to_dict(msg)
+        self.azimuth_rad = float(msg.launch_azimuth_rad)
         if msg.landed:  # the world's exact first contact (better than the pose samples)
             p, v = msg.touchdown_position_m, msg.touchdown_velocity_mps
+            x, y = self.to_launch_frame(p.x, p.y)
             self.touchdown = {
                 "t_s": stamp_s(msg.touchdown_stamp),
-                "x_m": p.x,
-                "y_m": p.y,
+                "frame": "launch",
+                "x_m": x,
+                "y_m": y,
                 "z_m": p.z,
                 "speed_mps": float(msg.touchdown_speed_mps),
                 "vz_mps": v.z,
@@ -344,6 +362,10 @@ class TruthCollector:
     def snapshot(self) -> dict[str, Any]:
         return {"launch": dict(self.launch), "touchdown": dict(self.touchdown), "trajectory": list(self.trajectory)}
 
+    def on_event(self, msg: Any) -> None:
+        if msg.event == self._EVENT_SET_AZIMUTH and len(msg.value) >= 1 and math.isfinite(msg.value[0]):
+            self.azimuth_rad = float(msg.value[0])  # the rover's new heading (the world's truth confirms it)
+
     def on_twist(self, msg: Any) -> None:
         self._twist = msg
 
@@ -355,15 +377,18 @@ class TruthCollector:
         if tw is None or self.phase not in ("flying", "landed"):
             return
         p, v = msg.pose.position, tw.twist.linear
-        sample = (stamp_s(msg.header.stamp), p.x, p.y, p.z, v.x, v.y, v.z)
+        px, py = self.to_launch_frame(p.x, p.y)
+        vx, vy = self.to_launch_frame(v.x, v.y)
+        sample = (stamp_s(msg.header.stamp), px, py, p.z, vx, vy, v.z)
         if self.phase == "flying":
             self.trajectory.append(sample)
         elif not self.touchdown and not self.launch.get("landed"):
             last = self.trajectory[-1] if self.trajectory else sample
             self.touchdown = {
                 "t_s": last[0],
-                "x_m": p.x,
-                "y_m": p.y,
+                "frame": "launch",
+                "x_m": px,
+                "y_m": py,
                 "z_m": p.z,
                 "speed_mps": math.sqrt(last[4] ** 2 + last[5] ** 2 + last[6] ** 2),
                 "source": "pose",
@@ -396,7 +421,9 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
     node = Node("mission_operator", parameter_overrides=[Parameter("use_sim_time", value=True)])
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    truth = TruthCollector(node)
+    from speer_sim.world import scenario as scenario_mod
+
+    truth = TruthCollector(node, scenario_mod.load(opts.scenario).launcher_pose.azimuth_rad)
     topic_rec = TopicRecorder(node, recorder)
     live = None
     results: list[tuple[dict[str, Any], dict[str, Any]]] = []
@@ -454,9 +481,10 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
             if bot_index > 0:
                 # the next bot from the magazine: a new bot computer in the loaded world
                 print(f"[sim] bot {bot_index + 1}/{opts.bots}: loading the next bot", file=progress, flush=True)
+                procs.end("bot")  # the landed bot is out of radio range of the new session: silent
                 reset_world(node, ex)
                 new_bot_session(node, ex)
-                procs.restart("bot", bot_argv(opts, bot_index))
+                procs.start("bot", bot_argv(opts, bot_index))
                 truth.new_launch()
             goal = LaunchBot.Goal()
             goal.exclude_site_ids = used_sites

@@ -422,6 +422,7 @@ class SimWorldNode(Node):
         q = rec.exit_attitude_launch
         m.exit_attitude.w, m.exit_attitude.x, m.exit_attitude.y, m.exit_attitude.z = (float(x) for x in q)
         m.spring_efficiency = rec.spring_efficiency
+        m.launch_azimuth_rad = float(rec.azimuth_rad)
         if rec.ignition_s is not None:
             m.ignited = True
             m.ignition_stamp = _stamp(rec.ignition_s)

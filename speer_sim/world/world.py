@@ -115,6 +115,7 @@ class LaunchRecord:
     body_rate_radps: FloatArray  # (3,) body axes
     exit_attitude_launch: FloatArray  # (4,) body -> launch frame, scalar first
     spring_efficiency: float  # the stroke's own (spring_launch.py)
+    azimuth_rad: float = 0.0  # the launch frame's x from the terrain frame's x at the release (the rover's heading)
     ignition_s: float | None = None  # sim time the motor ignited
     touchdown_s: float | None = None  # sim time of first terrain contact
     touchdown_p: FloatArray | None = None  # (3,) terrain frame
@@ -404,6 +405,7 @@ class SimWorld:
             w_b.copy(),
             self.q_load.copy(),
             float(st.efficiency[0]),
+            float(self.azimuth_rad),
         )
 
     def _ignite_replayed(self, stamp: float) -> None:
