@@ -42,6 +42,7 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-catkin-pkg</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>python3-websockets-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

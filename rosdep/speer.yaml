@@ -33,3 +33,10 @@ python3-foxglove-sdk-pip:
   ubuntu:
     pip:
       packages: [foxglove-sdk]
+python3-websockets-pip:
+  debian:
+    pip:
+      packages: [websockets]
+  ubuntu:
+    pip:
+      packages: [websockets]
