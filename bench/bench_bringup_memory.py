@@ -43,7 +43,8 @@ def children(pid: int) -> list[int]:
     return out
 
 
-def wait_nodes(expected: set[str], timeout_s: float) -> float:
+def wait_nodes(namespace: str, count: int, timeout_s: float) -> float:
+    """Until `count` nodes are up in `namespace` (the nodes' own names: ground_link's is ground_link_node)."""
     import rclpy
     from rclpy.node import Node
 
@@ -53,19 +54,19 @@ def wait_nodes(expected: set[str], timeout_s: float) -> float:
     try:
         while time.monotonic() - t0 < timeout_s:
             rclpy.spin_once(probe, timeout_sec=0.2)
-            names = {f"{ns.rstrip('/')}/{n}" for n, ns in probe.get_node_names_and_namespaces()}
-            if expected <= names:
+            names = {f"{ns.rstrip('/')}/{n}" for n, ns in probe.get_node_names_and_namespaces() if ns == namespace}
+            if len(names) >= count:
                 return time.monotonic() - t0
-        raise RuntimeError(f"nodes missing after {timeout_s} s: {sorted(expected - names)}")
+        raise RuntimeError(f"{len(names)} of {count} nodes in {namespace} after {timeout_s} s: {sorted(names)}")
     finally:
         probe.destroy_node()
         rclpy.shutdown()
 
 
-def measure(exe: str, extra: list[str], expected: set[str], settle_s: float) -> dict[str, float]:
+def measure(exe: str, extra: list[str], namespace: str, count: int, settle_s: float) -> dict[str, float]:
     proc = subprocess.Popen([exe, "--use-sim-time", *extra], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        up = wait_nodes(expected, 120.0)
+        up = wait_nodes(namespace, count, 120.0)
         time.sleep(settle_s)  # let imports and first callbacks settle before reading RSS (a benchmark, not a test)
         pids = [proc.pid, *children(proc.pid)]
         own = rss_mb(proc.pid)
@@ -90,11 +91,11 @@ def main() -> int:
 
     exe = os.path.join(get_package_prefix("speer"), "lib", "speer", "bringup")
     graph = load_graph()
-    expected = {f"{graph.namespace}/{name}" for name in graph.names()}
-    composed = measure(exe, [], expected, a.settle)
-    separate = measure(exe, ["--separate"], expected, a.settle)
+    count = len(graph.names())
+    composed = measure(exe, [], graph.namespace, count, a.settle)
+    separate = measure(exe, ["--separate"], graph.namespace, count, a.settle)
     out = {
-        "nodes": len(expected),
+        "nodes": count,
         "composed": composed,
         "separate": separate,
         "composed_over_separate": round(composed["rss_mb"] / separate["rss_mb"], 3),

@@ -58,6 +58,9 @@ def camera_rays(k: CameraIntrinsics, yaw_rad: float, pitch_rad: float) -> FloatA
     return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
 
+RENDER_CHUNK = 1 << 16  # rays per chunk
+
+
 def render(
     terrain: Terrain,
     position: FloatArray,
@@ -70,32 +73,39 @@ def render(
     max_range_m: float = 400.0,
     rng_seed: int = 0,
 ) -> FloatArray:
-    """Grey-level image (H, W) float in [0, 1], BGR-ready via np.repeat; see to_bgr8()."""
-    d = camera_rays(intrinsics, yaw_rad, pitch_rad)
+    """Grey-level image (H, W) float in [0, 1], BGR-ready via np.repeat; see to_bgr8(). Rays are
+    cast in chunks of RENDER_CHUNK: every pixel is independent, and the march's temporaries for a
+    whole 1280 x 960 frame at once were ~150 MB of a node's resident memory that glibc keeps."""
+    d_all = camera_rays(intrinsics, yaw_rad, pitch_rad)
     o = np.asarray(position, dtype=float)
-    t = cast(terrain, o, d, max_range_m=max_range_m, min_step_m=max(terrain.res, 0.1), max_step_m=4.0, bisections=16)
-    img = np.zeros(d.shape[0])
-    hit = np.isfinite(t)
-    if hit.any():
-        p = o + t[hit, None] * d[hit]
-        n = terrain.normal(p)
-        s = np.asarray(sun_dir, dtype=float) / np.linalg.norm(sun_dir)
-        lambert = np.clip(n @ s, 0.0, 1.0)
-        start = p + 0.05 * n
-        ts = cast(
-            terrain,
-            start,
-            np.broadcast_to(s, start.shape),
-            max_range_m=200.0,
-            min_step_m=max(terrain.res, 0.1),
-            max_step_m=2.0,
-            bisections=4,
-        )
-        lit = ~np.isfinite(ts)
-        # regolith texture: deterministic per-position variation
-        tex = 0.85 + 0.15 * np.sin(7.3 * p[:, 0] + 3.1 * np.sin(5.7 * p[:, 1])) * np.cos(4.1 * p[:, 1])
-        img[hit] = np.clip(ambient + albedo * tex * lambert * lit, 0.0, 1.0)
-    return img.reshape(intrinsics.height, intrinsics.width)
+    s = np.asarray(sun_dir, dtype=float) / np.linalg.norm(sun_dir)
+    img_all = np.zeros(d_all.shape[0])
+    for k in range(0, d_all.shape[0], RENDER_CHUNK):
+        d = d_all[k : k + RENDER_CHUNK]
+        t = cast(terrain, o, d, max_range_m=max_range_m, min_step_m=max(terrain.res, 0.1), max_step_m=4.0,
+                 bisections=16)
+        img = np.zeros(d.shape[0])
+        hit = np.isfinite(t)
+        if hit.any():
+            p = o + t[hit, None] * d[hit]
+            n = terrain.normal(p)
+            lambert = np.clip(n @ s, 0.0, 1.0)
+            start = p + 0.05 * n
+            ts = cast(
+                terrain,
+                start,
+                np.broadcast_to(s, start.shape),
+                max_range_m=200.0,
+                min_step_m=max(terrain.res, 0.1),
+                max_step_m=2.0,
+                bisections=4,
+            )
+            lit = ~np.isfinite(ts)
+            # regolith texture: deterministic per-position variation
+            tex = 0.85 + 0.15 * np.sin(7.3 * p[:, 0] + 3.1 * np.sin(5.7 * p[:, 1])) * np.cos(4.1 * p[:, 1])
+            img[hit] = np.clip(ambient + albedo * tex * lambert * lit, 0.0, 1.0)
+        img_all[k : k + RENDER_CHUNK] = img
+    return img_all.reshape(intrinsics.height, intrinsics.width)
 
 
 def to_bgr8(img: FloatArray) -> NDArray[np.uint8]:
