@@ -83,7 +83,9 @@ def measure(exe: str, extra: list[str], namespace: str, count: int, settle_s: fl
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--settle", type=float, default=3.0)
+    ap.add_argument(
+        "--settle", type=float, default=12.0, help="s after the nodes are up: the camera's render, the first heap trim"
+    )
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results" / "bringup_memory.json"))
     a = ap.parse_args()
     isolate()

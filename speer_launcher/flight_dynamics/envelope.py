@@ -12,8 +12,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scipy.optimize import minimize_scalar
-
 from speer_common.motor import Motor
 from speer_common.plan import BotParams, InputError, LauncherParams
 from speer_common.validation import number
@@ -58,6 +56,8 @@ def max_depth(
         return deepest_floor(modelled, g, d, th, bot, launcher, config)
 
     if angle_rad is None:
+        from scipy.optimize import minimize_scalar  # here, not at import: the launcher's RSS (46 MB)
+
         lo, hi = launcher.min_launch_angle_rad, launcher.max_launch_angle_rad
         res = minimize_scalar(lambda th: -depth(th), bounds=(lo, hi), method="bounded", options={"xatol": 1e-3})
         th = float(res.x)

@@ -10,8 +10,6 @@ import re
 from dataclasses import replace
 from pathlib import Path
 
-from scipy.optimize import brentq
-
 from speer_common.motor import Motor, default_motor_dir, read_eng
 from speer_common.plan import BotParams, InputError, LauncherParams, LaunchSite, LaunchSolution, PitGeometry
 from speer_launcher.flight_dynamics import ballistics
@@ -66,6 +64,8 @@ def deepest_floor(
         return 0.0
     if excess(hi) < 0.0:
         return hi
+    from scipy.optimize import brentq  # here, not at import: only a refusal needs it (46 MB of RSS)
+
     return float(brentq(excess, lo, hi, xtol=1e-4))
 
 

@@ -141,6 +141,7 @@ def run_composed(graph: Graph, use_sim_time: bool) -> int:
         executor = MultiThreadedExecutor(num_threads=graph.executor_threads)
         for node in nodes:
             executor.add_node(node)
+        start_heap_trimmer()
         print(
             f"bringup: {len(nodes)} nodes composed in pid {os.getpid()}: {', '.join(graph.names())}",
             file=sys.stderr,
@@ -157,6 +158,35 @@ def run_composed(graph: Graph, use_sim_time: bool) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+TRIM_PERIOD_S = 10.0
+
+
+def start_heap_trimmer(period_s: float = TRIM_PERIOD_S) -> bool:
+    """Return freed heap to the OS every period_s (glibc malloc_trim). Why: a node's burst of
+    temporaries (the camera's survey render, a site selection over a full frame) is freed by Python
+    but kept by glibc's allocator, and the composed launcher runs for hours on a Pi beside the
+    camera buffers: measured 35 MB of its 173 MB resident given back. False where libc has no
+    malloc_trim (musl, macOS): nothing to do there."""
+    import ctypes
+    import ctypes.util
+    import threading
+
+    name = ctypes.util.find_library("c")
+    try:
+        trim = ctypes.CDLL(name or "libc.so.6").malloc_trim
+    except (OSError, AttributeError):
+        return False
+    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.wait(period_s):
+            trim(0)
+
+    threading.Thread(target=loop, name="heap_trim", daemon=True).start()
+    return True
 
 
 def executable_path(name: str) -> str:
