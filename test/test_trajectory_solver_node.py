@@ -56,7 +56,9 @@ def test_solve_service_and_latched_topic(ros_context, executor, spin_until, make
     assert sol.feasible and sol.site_id == 7 and sol.motor == "D12"
     assert math.degrees(sol.launch_angle_rad) == pytest.approx(45.0)
     assert 0.0 < sol.ignition_time_s < sol.coast_time_s
-    assert sol.predicted_touchdown_speed_mps < 0.5
+    # the burn ends the error budget's margin above the floor, then a free fall from it (< 1 m/s here)
+    assert 0.0 < sol.stop_height_m < 0.5
+    assert math.sqrt(2 * 1.62 * sol.stop_height_m) - 0.05 < sol.predicted_touchdown_speed_mps < 1.0
     assert len(sol.wheel_speeds_radps) == 2
     got = []
     qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -467,3 +469,45 @@ def test_landing_sites_heard_are_previews_never_the_committed_plan(ros_context, 
     assert committed.committed
     spin_until(lambda: bool(latched), timeout_s=10.0, what="latched plan")
     assert [m.site_id for m in latched] == [12] and node.latest.site_x_m == 18.0
+
+
+def test_the_stop_height_is_the_error_budgets_margin(ros_context, executor, spin_until, make_node):
+    """Issue 8: not the knife edge. The burn-end height error is the ignition timing error times
+    the descent rate over the burn (|v_z(t_i) - g t_b|) and the site's height error from range and
+    elevation (z = r sin el); the plan stops confidence x their root sum square above the floor and
+    says so. Counterfactual: with error_budget false the plan stops at contact."""
+    from rclpy.parameter import Parameter
+
+    from speer_launcher.nodes.trajectory_solver_node import TrajectorySolverNode
+
+    def plan(**params: object) -> object:
+        node = TrajectorySolverNode(
+            context=ros_context,
+            parameter_overrides=[Parameter("scenario", value="test_pit_40m"),
+                                 *(Parameter(k, value=v) for k, v in params.items())],
+        )
+        executor.add_node(node)
+        site = _site(17.0, -40.0)
+        site.range_stddev_m, site.elevation_stddev_rad = 0.3, math.nan  # the site's own spread above the floor
+        res = _call(executor, spin_until, make_node(f"client_{len(params)}_{params.get('budget_confidence_sigma', 0)}"),
+                    site, angle=math.radians(45.0))
+        executor.remove_node(node)
+        node.destroy_node()
+        assert res.success, res.message
+        return res.solution
+
+    knife = plan(error_budget=False)
+    assert knife.stop_height_m == 0.0
+    g, sig_t, sig_el = 1.62, 0.006, math.radians(0.2)
+    vz_ign = knife.launch_speed_mps * math.sin(knife.launch_angle_rad) - g * knife.ignition_time_s
+    r, el = math.hypot(knife.site.x, knife.site.z), math.atan2(knife.site.z, knife.site.x)
+    sigma = math.hypot(abs(vz_ign - g * knife.burn_time_s) * sig_t,
+                       math.hypot(math.sin(el) * 0.3, r * math.cos(el) * sig_el))
+    one = plan(error_budget=True, budget_timing_sigma_s=sig_t, budget_confidence_sigma=1.0)
+    two = plan(error_budget=True, budget_timing_sigma_s=sig_t, budget_confidence_sigma=2.0)
+    assert one.stop_height_m == pytest.approx(sigma, rel=1e-9)
+    assert two.stop_height_m == pytest.approx(2.0 * sigma, rel=1e-9)
+    assert one.launch_angle_rad == knife.launch_angle_rad  # the same plan, the burn ending higher
+    # a deliberate free fall from the stop height: the predicted touchdown grows with it
+    assert knife.predicted_touchdown_speed_mps < one.predicted_touchdown_speed_mps < two.predicted_touchdown_speed_mps
+    assert two.predicted_touchdown_speed_mps >= math.sqrt(2 * g * two.stop_height_m) - 0.05

@@ -29,6 +29,7 @@ float64[2] wheel_speeds_radps    # rad/s, spin wheel 0 (about b_z) and wheel 1 (
 float64 ignition_time_s          # s after separation (the bot leaving the tube)
 float64 burn_time_s              # s, motor burn duration
 float64 predicted_touchdown_speed_mps  # m/s, solver-predicted speed at floor contact (NaN: not predicted, impulsive/paper)
+float64 stop_height_m            # m, finite: the burn ends this high above floor contact (the error budget's margin), then free fall
 float64 lip_clearance_m          # m, height of the bot's lowest point above the lip at the lip
 float64 impulse_required_ns      # N*s, impulse along a needed to null the velocity
 float64 impulse_available_ns     # N*s, motor total impulse

@@ -26,6 +26,12 @@ refused as an input error naming it, and solutions are always stamped `launcher`
 in the launch plane (x-z) only: a site off it, by position.y or by azimuth_rad (0 is the
 launcher's azimuth), more than `max_out_of_plane_m` is refused with the numbers, never flattened.
 `ignition_time_s` in every plan counts from separation (the bot leaving the tube).
+
+Stop height (finite model, `error_budget` true by default): a feasible plan is solved again at its
+angle with the burn ending confidence x the 1-sigma burn-end height error above the floor
+(flight_dynamics/margin.py: the closed loop's timing `budget_timing_sigma_s`, the site's range and
+elevation spread, never below `budget_range_sigma_m` / `budget_elevation_sigma_rad`), never below
+`stop_height_m`; the plan reports it as `stop_height_m` with its predicted touchdown speed.
 """
 
 from __future__ import annotations
@@ -56,6 +62,7 @@ from speer_common.plan import (
     LaunchSolution,
     PitGeometry,
 )
+from speer_launcher.flight_dynamics.margin import ErrorBudget, config_with_margin
 from speer_launcher.flight_dynamics.solver import MODELS, SolverConfig, solve
 
 FRAME_ID = "launcher"  # DESIGN "Frames": origin at the tube exit, x toward the pit, y left, z up
@@ -222,6 +229,39 @@ SPECS = (
         max_value=5.0,
     ),
     ParamSpec(
+        "error_budget",
+        True,
+        "finite model: raise the stop height to confidence x the burn-end height's 1-sigma error (margin.py)",
+    ),
+    ParamSpec(
+        "budget_timing_sigma_s",
+        0.006,
+        "1-sigma ignition timing error left after the closed loop, s (light gate: 18.7 mm/s x ~0.35 s per m/s)",
+        min_value=0.0,
+        max_value=1.0,
+    ),
+    ParamSpec(
+        "budget_range_sigma_m",
+        0.1,
+        "1-sigma range error floor, m (the SF11's accuracy; a site's own range_stddev_m counts if larger)",
+        min_value=0.0,
+        max_value=10.0,
+    ),
+    ParamSpec(
+        "budget_elevation_sigma_rad",
+        math.radians(0.2),
+        "1-sigma elevation error floor, rad (a site's own elevation_stddev_rad counts if larger)",
+        min_value=0.0,
+        max_value=0.5,
+    ),
+    ParamSpec(
+        "budget_confidence_sigma",
+        1.0,
+        "the margin in sigmas of the burn-end height error",
+        min_value=0.0,
+        max_value=10.0,
+    ),
+    ParamSpec(
         "max_out_of_plane_m",
         0.05,
         "a site further than this off the launch plane (position.y, or azimuth_rad at its distance) is refused, m",
@@ -260,6 +300,7 @@ def solution_to_msg(sol: LaunchSolution, site_id: int = 0) -> LaunchSolutionMsg:
         "side_impulse_ratio",
     ):
         setattr(msg, name, float(getattr(sol, name)))
+    msg.stop_height_m = float(sol.extras.get("stop_height_m", 0.0))
     msg.stepper_target_microsteps = int(sol.stepper_target_microsteps)
     msg.impact_velocity_mps.x, msg.impact_velocity_mps.z = sol.impact_velocity_mps
     msg.wheel_speeds_radps = [float(w) for w in sol.wheel_speeds_radps]
@@ -361,15 +402,36 @@ class TrajectorySolverNode(Node):
             auto_angle = bool(p["auto_angle"])
             angle_rad = float(p["launch_angle_rad"])
         loaded = self.loaded  # parsed when the parameters were set, not per solve
-        return solve(
-            site_from_msg(site, float(p["max_out_of_plane_m"])),
-            loaded.geometry,
-            loaded.motor,
-            gravity_mps2=float(p["gravity_mps2"]),
-            angle_rad=None if auto_angle else angle_rad,
-            bot=loaded.bot,
-            launcher=loaded.launcher,
-            config=config,
+        target = site_from_msg(site, float(p["max_out_of_plane_m"]))
+
+        def fly(cfg: SolverConfig, angle: float | None) -> LaunchSolution:
+            return solve(
+                target, loaded.geometry, loaded.motor, gravity_mps2=float(p["gravity_mps2"]), angle_rad=angle,
+                bot=loaded.bot, launcher=loaded.launcher, config=cfg,
+            )
+
+        sol = fly(config, None if auto_angle else angle_rad)
+        if not (sol.feasible and config.model == "finite" and bool(p["error_budget"])):
+            return sol
+        # the margin from the error budget: the same axis and angle, the burn ending higher (issue 8)
+        margined = config_with_margin(sol, self.error_budget(site), config)
+        if margined.stop_height_m <= config.stop_height_m:
+            return sol
+        return fly(margined, sol.launch_angle_rad)
+
+    def error_budget(self, site: LandingSite) -> ErrorBudget:
+        """The 1-sigma errors this plan still carries: the closed loop's timing (a parameter), and
+        the site's own range and elevation spread where they exceed the sensor floors."""
+        p = self.params
+
+        def at_least(floor: float, own: float) -> float:
+            return max(floor, own) if math.isfinite(own) else floor
+
+        return ErrorBudget(
+            timing_sigma_s=float(p["budget_timing_sigma_s"]),
+            range_sigma_m=at_least(float(p["budget_range_sigma_m"]), float(site.range_stddev_m)),
+            elevation_sigma_rad=at_least(float(p["budget_elevation_sigma_rad"]), float(site.elevation_stddev_rad)),
+            confidence_sigma=float(p["budget_confidence_sigma"]),
         )
 
     def _answer(self, sol: LaunchSolution, site: LandingSite) -> LaunchSolutionMsg:
