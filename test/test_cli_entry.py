@@ -38,12 +38,12 @@ def test_missing_third_party_module_is_a_missing_dependency(monkeypatch, tmp_pat
 
 
 def test_a_real_dependency_hidden_from_a_real_subcommand_is_named(monkeypatch, capsys) -> None:
-    """`speer envelope` needs scipy (the envelope's root finder): with scipy unimportable the CLI
-    names scipy, not the envelope."""
+    """`speer envelope` needs scipy (the envelope's root finder, imported where it is used): with
+    scipy unimportable the CLI names scipy, not the envelope."""
     for mod in [m for m in sys.modules if m == "scipy" or m.startswith("scipy.")]:
         monkeypatch.delitem(sys.modules, mod)
     for mod in ("speer_launcher.cli.envelope", "speer_launcher.flight_dynamics.envelope"):
-        monkeypatch.delitem(sys.modules, mod, raising=False)  # re-imported: fails at `from scipy...`
+        monkeypatch.delitem(sys.modules, mod, raising=False)  # re-imported; fails at `from scipy...` when run
     monkeypatch.setitem(sys.modules, "scipy", None)  # import scipy -> ModuleNotFoundError(name='scipy')
     assert cli.main(["envelope"]) == 4
     assert "missing dependency 'scipy'" in capsys.readouterr().err

@@ -66,7 +66,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     sub_parser = argparse.ArgumentParser(prog=f"speer {name}", description=SUBCOMMANDS[name][1])
     module.add_arguments(sub_parser)
     args = sub_parser.parse_args(argv[1:])
-    return int(module.run(args))
+    try:
+        return int(module.run(args))
+    except ModuleNotFoundError as exc:  # a dependency imported where it is used (scipy.optimize: a refusal's)
+        if not exc.name:
+            raise
+        code, text = missing_module_message(SUBCOMMANDS[name][0], exc.name)
+        print(f"speer {name}: {text}", file=sys.stderr)
+        return code
 
 
 if __name__ == "__main__":
