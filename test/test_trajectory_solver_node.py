@@ -489,8 +489,8 @@ def test_the_stop_height_is_the_error_budgets_margin(ros_context, executor, spin
         executor.add_node(node)
         site = _site(17.0, -40.0)
         site.range_stddev_m, site.elevation_stddev_rad = 0.3, math.nan  # the site's own spread above the floor
-        res = _call(executor, spin_until, make_node(f"client_{len(params)}_{params.get('budget_confidence_sigma', 0)}"),
-                    site, angle=math.radians(45.0))
+        conf = int(10 * float(params.get("budget_confidence_sigma", 0)))  # type: ignore[arg-type]
+        res = _call(executor, spin_until, make_node(f"client_{len(params)}_{conf}"), site, angle=math.radians(45.0))
         executor.remove_node(node)
         node.destroy_node()
         assert res.success, res.message

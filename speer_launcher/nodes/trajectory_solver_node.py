@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
+from dataclasses import replace
 from typing import Any, NamedTuple
 
 from rcl_interfaces.msg import SetParametersResult
@@ -417,7 +418,10 @@ class TrajectorySolverNode(Node):
         margined = config_with_margin(sol, self.error_budget(site), config)
         if margined.stop_height_m <= config.stop_height_m:
             return sol
-        return fly(margined, sol.launch_angle_rad)
+        final = fly(margined, sol.launch_angle_rad)
+        if "angle_auto" in sol.extras:  # the angle is still the one the auto angle chose
+            final = replace(final, extras={**final.extras, "angle_auto": sol.extras["angle_auto"]})
+        return final
 
     def error_budget(self, site: LandingSite) -> ErrorBudget:
         """The 1-sigma errors this plan still carries: the closed loop's timing (a parameter), and
