@@ -34,9 +34,8 @@ class ClockMap:
         if not (math.isfinite(bot_stamp_s) and math.isfinite(arrival_s)):
             return
         if bot_stamp_s < self._newest_stamp - self.reset_on_backward_s:
-            self._obs.clear()
+            self.reset()
             self.resets += 1
-            self._newest_stamp = -math.inf
         self._newest_stamp = max(self._newest_stamp, bot_stamp_s)
         d = arrival_s - bot_stamp_s
         # a monotone deque: entries with a larger offset than the new one can never be the minimum again
@@ -45,6 +44,11 @@ class ClockMap:
         self._obs.append((arrival_s, d))
         while self._obs and self._obs[0][0] < arrival_s - self.window_s:
             self._obs.popleft()
+
+    def reset(self) -> None:
+        """Forget every observation (another bot, or this one rebooted)."""
+        self._obs.clear()
+        self._newest_stamp = -math.inf
 
     @property
     def valid(self) -> bool:

@@ -179,10 +179,10 @@ def start_heap_trimmer(period_s: float = TRIM_PERIOD_S) -> bool:
     except (OSError, AttributeError):
         return False
     trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
-    stop = threading.Event()
 
     def loop() -> None:
-        while not stop.wait(period_s):
+        while True:
+            time.sleep(period_s)
             trim(0)
 
     threading.Thread(target=loop, name="heap_trim", daemon=True).start()

@@ -190,7 +190,7 @@ class GroundLinkNode(Node):
 
     def on_new_bot(self, _req: Any, response: Any) -> Any:
         dropped = self.link.new_bot()
-        self.clock_map = ClockMap(window_s=float(self.params["clock_window_s"]))
+        self.clock_map.reset()
         self.latest_state = None
         response.success = True
         response.message = f"new bot session: counts, heartbeat guard and clock map reset; {dropped} commands dropped"

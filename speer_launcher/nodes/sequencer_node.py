@@ -260,9 +260,9 @@ class RosPorts:
         self.node.turn_rover(turn)
         # no heading feedback from the rover is modelled: give the turn its time before any beam goes
         # out (a reading taken mid-turn hits the floor beside the site: a false range inconsistency)
-        t_done = self.now() + float(self.node.params["rover_turn_settle_s"])
-        self.wait(lambda: self.now() >= t_done, float(self.node.params["rover_turn_settle_s"]) + 5.0,
-                  "the rover to finish its turn")
+        settle_s = float(self.node.params["rover_turn_settle_s"])
+        t_done = self.now() + settle_s
+        self.wait(lambda: self.now() >= t_done, settle_s + 5.0, "the rover to finish its turn")
         x = math.hypot(site.x_m, site.y_m)
         target = np.array([x, 0.0, site.z_m])
         head = self.node.sensor_head
@@ -618,13 +618,9 @@ class SequencerNode(Node):
         the world spins it from there with the wheels' real slips and releases it at the latch."""
         from speer_msgs.msg import ActuatorEvent
 
-        from speer_common.loading import loading_attitude
+        from speer_common.loading import plan_loading_attitude
 
-        m = plan.msg
-        q = loading_attitude(
-            float(m.thrust_axis_rad), float(m.cone_angle_rad), float(m.cone_phase_rad), float(m.spin_rate_radps),
-            float(m.ignition_time_s), (float(m.wheel_speeds_radps[0]), float(m.wheel_speeds_radps[1])),
-        )
+        q = plan_loading_attitude(solution_from_msg(plan.msg))
         xyzw = [float(q[1]), float(q[2]), float(q[3]), float(q[0])]
         ev = ActuatorEvent(event=ActuatorEvent.EVENT_LOAD_ATTITUDE, value=xyzw)
         ev.header.stamp = self.get_clock().now().to_msg()
