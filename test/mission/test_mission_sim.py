@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 STEPS = [
@@ -185,7 +186,13 @@ def _assert_the_review_reproduces_the_report(mcap: Path, rep: dict[str, Any], tm
     assert rev["truth"]["ignition_error_ms"] == pytest.approx(rep["ignition_error_ms"], abs=1e-6)
     assert rev["replay"]["done"] and abs(rev["replay"]["difference_ms"]) <= 2e3 / 1660.0, rev["replay"]
     assert "the bot's own samples" in rev["replay"]["source"]  # imu_bot1.csv came down with the flight log
-    assert {f["topic"] for f in rev["findings"]} >= {"ignition", "touchdown", "imu", "link", "replay"}
+    assert {f["topic"] for f in rev["findings"]} >= {"ignition", "touchdown", "imu", "link", "replay", "reconstruction"}
+    # the flight from the bot's IMU and the light gates agrees with the world's touchdown within its 3 sigma
+    rc = rev["reconstruction"]
+    assert rc["done"] and rc["touchdown"], rc
+    assert abs(rc["speed_error_vs_truth_mps"]) <= 3 * rc["touchdown_speed_sigma_mps"], rc
+    assert rc["position_error_vs_truth_m"] <= 3 * float(np.linalg.norm(rc["touchdown_position_sigma_m"])), rc
+    assert abs(rc["site_error_m"] - rev["truth"]["site_error_m"]) <= 3 * rc["site_error_sigma_m"], rc
     text = page.read_text()
     assert "data:image/png;base64," in text and "http" not in text.split("<body>", 1)[1]
     cut = tmp / "cut.mcap"

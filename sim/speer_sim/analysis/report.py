@@ -15,17 +15,22 @@ from speer_sim.analysis.review import Review
 
 
 def plot_png(r: Review) -> bytes:
-    """|specific force| and |rate| from separation, with the plan's and the bot's events."""
+    """|specific force| and |rate| from separation, with the plan's and the bot's events; the flight
+    the IMU reconstructs in the launch plane, with the plan's target and (sim) the true touchdown."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    fig = plt.figure(figsize=(10, 9))
+    grid = fig.add_gridspec(3, 1, height_ratios=(1, 1, 1.2))
+    ax1 = fig.add_subplot(grid[0])
+    ax2 = fig.add_subplot(grid[1], sharex=ax1)
+    ax3 = fig.add_subplot(grid[2])
     s = r.series
     if "imu_t" in s:
-        ax1.plot(s["imu_t"], s["imu_a"], lw=0.6, label="|f| world IMU (full rate)")
-        ax2.plot(s["imu_t"], s["imu_w"], lw=0.6, label="|w| world IMU")
+        ax1.plot(s["imu_t"], s["imu_a"], lw=0.6, label="|f| replayed IMU (full rate)")
+        ax2.plot(s["imu_t"], s["imu_w"], lw=0.6, label="|w| replayed IMU")
     if "raw_t" in s:
         ax1.plot(s["raw_t"], s["raw_a"], ".", ms=2, label="|f| bot stream (50 Hz)")
     marks = [(r.plan.get("ignition_time_s"), "plan ignition", "g"),
@@ -44,11 +49,34 @@ def plot_png(r: Review) -> bytes:
     ax1.set_yscale("symlog", linthresh=10.0)
     ax1.legend(fontsize=7, ncol=3)
     ax1.set_title(f"{r.recording}: t = 0 at {r.t0_source}", fontsize=8)
+    _path(ax3, r)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
     return buf.getvalue()
+
+
+def _path(ax: Any, r: Review) -> None:
+    s, rc = r.series, r.reconstruction
+    if "recon_x" in s:
+        ax.plot(s["recon_x"], s["recon_z"], lw=1.0, label="reconstructed from the IMU and the measured exit speed")
+    site = r.plan.get("site_launch_frame_m")
+    if site is not None:
+        ax.plot(site[0], site[2], "g+", ms=12, label="the plan's target")
+    if rc.get("touchdown"):
+        p, sig = rc["touchdown_position_m"], rc["touchdown_position_sigma_m"]
+        ax.errorbar(p[0], p[2], xerr=sig[0], yerr=sig[2], fmt="bo", ms=4, capsize=3,
+                    label="reconstructed touchdown (1 sigma)")
+    true_p = r.truth.get("touchdown_position_launch_m")
+    if true_p is not None:
+        ax.plot(true_p[0], true_p[2], "kx", ms=8, label="true touchdown (sim)")
+    ax.set_xlabel("x toward the pit (m, launch frame)")
+    ax.set_ylabel("z (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(fontsize=7)
+    if not rc.get("done"):
+        ax.set_title(f"no reconstruction: {rc.get('why', '')}", fontsize=8)
 
 
 def _table(d: dict[str, Any]) -> str:
@@ -84,6 +112,7 @@ td,th{{border:1px solid #ccc;padding:2px 6px;text-align:left}}</style></head><bo
 <img src="data:image/png;base64,{img}" style="width:100%">
 <h2>Plan</h2>{_table(r.plan)}<h2>Measured</h2>{_table(r.measured)}<h2>Truth (sim)</h2>{_table(r.truth)}
 <h2>Replay</h2>{_table({k: v for k, v in r.replay.items() if k != 'transitions'})}
+<h2>Reconstruction (IMU and measured exit speed)</h2>{_table(r.reconstruction)}
 <h2>Bot transitions (s from separation)</h2><table>{trs}</table>
 <h2>Steps</h2><table><tr><th>phase</th><th>t (s)</th><th>duration (s)</th><th>detail</th></tr>{steps}</table>
 <h2>Link</h2>{_table(r.link)}</body></html>"""

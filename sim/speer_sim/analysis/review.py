@@ -57,6 +57,7 @@ class Review:
     bot: dict[str, Any] = field(default_factory=dict)
     truth: dict[str, Any] = field(default_factory=dict)
     replay: dict[str, Any] = field(default_factory=dict)
+    reconstruction: dict[str, Any] = field(default_factory=dict)
     steps: list[dict[str, Any]] = field(default_factory=list)
     link: dict[str, Any] = field(default_factory=dict)
     findings: list[Finding] = field(default_factory=list)
@@ -75,6 +76,19 @@ class Review:
     @property
     def ignition_error_ms(self) -> float | None:
         return self.truth.get("ignition_error_ms")
+
+
+@dataclass
+class Flown:
+    """What the replay flew: the plan message, its fresh core, the fire sample's time and the samples."""
+
+    sol: Any
+    core: Any
+    fired: float | None
+    t: Any
+    a: Any
+    g: Any
+    t0_s: float | None  # separation on the samples' clock (None: the bot's own clock, zero at its exit)
 
 
 def _finite(v: Any) -> Any:
@@ -119,7 +133,8 @@ def review(rec: Recording, bot_log: dict[str, Any] | None = None, bot_imu: Any =
     _truth(r, truth)
     _steps(r, rec)
     _link(r, rec)
-    _replay(r, rec, states, bot_imu, bot_log)
+    flown = _replay(r, rec, states, bot_imu, bot_log)
+    _reconstruct(r, flown)
     _findings(r, rec, bot_log)
     return r
 
@@ -194,6 +209,15 @@ def _truth(r: Review, truth: Any) -> None:
         "touchdown_position_m": _vec(truth.touchdown_position_m) if truth.landed else None,
         "ignition_error_ms": (onset - commanded) * 1e3 if truth.ignited and commanded is not None else None,
     }
+    if truth.landed:
+        # the launch frame turns with the rover about the same origin: launch = Rz(-azimuth) terrain
+        c, s = math.cos(truth.launch_azimuth_rad), math.sin(truth.launch_azimuth_rad)
+        x, y, z = _vec(truth.touchdown_position_m)
+        p = [c * x + s * y, -s * x + c * y, z]
+        r.truth["touchdown_position_launch_m"] = p
+        if r.plan:
+            site = r.plan["site_launch_frame_m"]
+            r.truth["site_error_m"] = math.hypot(p[0] - site[0], p[1] - site[1])
     ex = r.measured.get("exit_speed") or {}
     if ex.get("valid"):
         r.truth["exit_speed_error_mps"] = ex["speed_mps"] - truth.exit_speed_mps
@@ -226,16 +250,16 @@ def _link(r: Review, rec: Recording) -> None:
 
 
 def _replay(r: Review, rec: Recording, states: list[tuple[float, Any]], bot_imu: Any,
-            bot_log: dict[str, Any] | None) -> None:
+            bot_log: dict[str, Any] | None) -> Flown | None:
+    """The replay's core and the samples it flew on (None: nothing replayed)."""
     blocks = rec.get("/sim/imu_samples")
     sol = r.plan.get("_msg")
     if (not blocks and bot_imu is None) or sol is None:
         r.replay = {"done": False, "why": "no full-rate IMU: neither the bot's imu_bot<id>.csv (--bot-log) nor "
                     "/sim/imu_samples" if sol is not None else "no plan to replay against"}
-        return
+        return None
     if bot_imu is not None:
-        _replay_bot(r, sol, bot_imu, bot_log, states)
-        return
+        return _replay_bot(r, sol, bot_imu, bot_log, states)
     t = np.concatenate([np.asarray(m.t_s, dtype=float) for _x, m in blocks])
 
     def col(k: str) -> Any:
@@ -266,10 +290,11 @@ def _replay(r: Review, rec: Recording, states: list[tuple[float, Any]], bot_imu:
                 "difference_ms": (rep_ign - bot_ign) * 1e3 if rep_ign is not None and bot_ign is not None else None,
                 "transitions": [{"t_s": x.t_s - r.t0_s, "state": x.new.name, "reason": x.reason} for x in core.log]}
     r.series.update(imu_t=t - r.t0_s, imu_a=np.linalg.norm(a, axis=1), imu_w=np.linalg.norm(g, axis=1))
+    return Flown(sol, core, fired, t, a, g, r.t0_s)
 
 
 def _replay_bot(r: Review, sol: Any, imu: Any, bot_log: dict[str, Any] | None,
-                states: list[tuple[float, Any]]) -> None:
+                states: list[tuple[float, Any]]) -> Flown:
     """The bot's own samples (its clock) through a fresh core: armed from the start (the record
     begins 1 s before the launch pulse, armed), calibrated with the bot's own gyro bias (the record
     starts spinning); its fire against the bot's COAST -> BURN transition in its flight log (the
@@ -285,6 +310,64 @@ def _replay_bot(r: Review, sol: Any, imu: Any, bot_log: dict[str, Any] | None,
                 "fire_bot_clock_s": fired, "bot_fire_bot_clock_s": bot_fire,
                 "difference_ms": (fired - bot_fire) * 1e3 if fired is not None and bot_fire is not None else None,
                 "transitions": [{"t_s": x.t_s, "state": x.new.name, "reason": x.reason} for x in core.log]}
+    if math.isfinite(core.exit_t):  # the bot's clock: time from its detected exit, about separation
+        r.series.update(imu_t=t - core.exit_t, imu_a=np.linalg.norm(a, axis=1), imu_w=np.linalg.norm(g, axis=1))
+    return Flown(sol, core, fired, t, a, g, None)
+
+
+def _reconstruct(r: Review, flown: Flown | None) -> None:
+    """The flight from the replayed samples and the measured exit speed (analysis/reconstruct.py):
+    touchdown speed and site error as the bot's IMU says, with 1 sigma; against the truth in sim."""
+    if flown is None:
+        r.reconstruction = {"done": False, "why": r.replay.get("why", "nothing replayed")}
+        return
+    from speer_sim.analysis import reconstruct as rc
+
+    sol, core = flown.sol, flown.core
+    ex = r.measured.get("exit_speed") or {}
+    if ex.get("valid") and math.isfinite(ex.get("sigma_mps", math.nan)):
+        v0, sv, src = float(ex["speed_mps"]), float(ex["sigma_mps"]), f"measured ({ex['source']})"
+    else:
+        v0 = float(sol.launch_speed_mps)
+        sv, src = rc.SPRING_SCATTER_REL * v0, "the plan's (no valid measurement): the spring's scatter as sigma"
+    from speer_common.loading import plan_loading_attitude
+    from speer_launcher.mission.convert import solution_from_msg
+
+    w, x, y, z = (float(c) for c in plan_loading_attitude(solution_from_msg(sol)))  # as the sequencer gives it
+    att = (w, x, y, z)
+    start = rc.Start(float(core.exit_t), v0, sv, src, float(sol.launch_angle_rad), att, float(sol.gravity_mps2),
+                     np.asarray(core.gyro_bias, dtype=float), sol.atmosphere in ("", "none"), flown.fired,
+                     float(sol.burn_time_s))
+    try:
+        flight = rc.reconstruct(start, flown.t, flown.a, flown.g)
+    except rc.ReconstructionError as exc:
+        r.reconstruction = {"done": False, "why": str(exc)}
+        return
+    shift = (start.exit_t_s - flown.t0_s) if flown.t0_s is not None else 0.0
+    out: dict[str, Any] = {"done": True, "exit_speed_mps": v0, "exit_speed_sigma_mps": sv,
+                           "exit_speed_source": src, "notes": flight.notes,
+                           "time_axis": "from separation" if flown.t0_s is not None else
+                           "from the bot's detected tube exit (its clock)"}
+    r.series.update(recon_x=flight.position_m[:, 0], recon_z=flight.position_m[:, 2])
+    j = flight.touchdown_index
+    if j is None:
+        out.update(touchdown=False, last_position_m=flight.position_m[-1].tolist())
+        r.reconstruction = out
+        return
+    p, v = flight.position_m[j], flight.velocity_mps[j]
+    sig_p, sig_v = rc.touchdown_sigma(start, flown.t, flown.a, flown.g, flight)
+    site = np.array(r.plan["site_launch_frame_m"])
+    err = p[:2] - site[:2]
+    out.update(touchdown=True, touchdown_time_s=float(flight.t_s[j]) + shift,
+               touchdown_speed_mps=float(np.linalg.norm(v)), touchdown_speed_sigma_mps=sig_v,
+               touchdown_velocity_mps=v.tolist(), touchdown_position_m=p.tolist(),
+               touchdown_position_sigma_m=sig_p.tolist(), site_error_m=float(np.hypot(*err)),
+               site_error_xy_m=err.tolist(), site_error_sigma_m=float(np.hypot(sig_p[0], sig_p[1])))
+    true_p = r.truth.get("touchdown_position_launch_m")
+    if true_p is not None:
+        out["position_error_vs_truth_m"] = float(np.linalg.norm(p - np.array(true_p)))
+        out["speed_error_vs_truth_mps"] = out["touchdown_speed_mps"] - r.truth["touchdown_speed_mps"]
+    r.reconstruction = out
 
 
 def _trim_in_force(sol: Any, states: list[tuple[float, Any]]) -> float | None:
@@ -375,6 +458,23 @@ def _findings(r: Review, rec: Recording, bot_log: dict[str, Any] | None) -> None
     if diff is not None:
         f.append(Finding("warn" if abs(diff) > REPLAY_MATCH_S * 1e3 else "ok", "replay",
                          f"the core replayed on the recorded IMU fires {diff:+.2f} ms from the bot's ignition"))
+    rc = r.reconstruction
+    if rc.get("touchdown"):
+        v, sv = rc["touchdown_speed_mps"], rc["touchdown_speed_sigma_mps"]
+        text = (f"the IMU says touchdown {v:.2f} +- {sv:.2f} m/s, {rc['site_error_m']:.2f} +- "
+                f"{rc['site_error_sigma_m']:.2f} m from the plan's target")
+        level = "error" if v > 2.0 else "warn" if v > 1.0 else "ok"
+        if "position_error_vs_truth_m" in rc:
+            sig = float(np.linalg.norm(rc["touchdown_position_sigma_m"]))
+            off = rc["position_error_vs_truth_m"] > 3 * sig or abs(rc["speed_error_vs_truth_mps"]) > 3 * sv
+            text += (f" (the truth: {rc['position_error_vs_truth_m']:.2f} m and "
+                     f"{rc['speed_error_vs_truth_mps']:+.3f} m/s away{', beyond 3 sigma' if off else ''})")
+            level = "warn" if off and level == "ok" else level
+        f.append(Finding(level, "reconstruction", text))
+    elif rc.get("done"):
+        f.append(Finding("warn", "reconstruction", "the IMU shows no touchdown: the samples end in flight"))
+    elif r.replay.get("done"):
+        f.append(Finding("warn", "reconstruction", f"no reconstruction: {rc.get('why')}"))
     errors = sorted({s.name for _x, m in rec.get("/diagnostics") for s in m.status if s.level == 2})
     if errors:
         f.append(Finding("warn", "diagnostics", f"ERROR on /diagnostics from {', '.join(errors[:8])}"))
