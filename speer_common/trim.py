@@ -20,14 +20,27 @@ from speer_common.plan import require_finite
 class TrimPolicy:
     """max_abs_trim_s: |new - planned| allowed (s). deadline_before_ignition_s: a trim must be decided
     this long before the *planned* ignition (s), so the link has time to carry it and the bot to arm
-    on it."""
+    on it; on a short coast (Earth: ignition 1-2 s after separation, the light gates' reading ~0.7 s
+    in) no more than deadline_share_of_ignition of the planned ignition time, and never less than
+    min_deadline_s (the link's latency, p99 well under 0.1 s on the bench's LTE/Wi-Fi, with margin):
+    a fixed second would refuse every trim of an Earth flight. Both ends take the deadline from the
+    same plan, so they agree."""
 
     max_abs_trim_s: float = 0.150
     deadline_before_ignition_s: float = 1.0
+    deadline_share_of_ignition: float = 0.3
+    min_deadline_s: float = 0.25
 
     def __post_init__(self) -> None:
         require_finite("max_abs_trim_s", self.max_abs_trim_s, positive=True)
         require_finite("deadline_before_ignition_s", self.deadline_before_ignition_s, non_negative=True)
+        require_finite("deadline_share_of_ignition", self.deadline_share_of_ignition, non_negative=True)
+        require_finite("min_deadline_s", self.min_deadline_s, non_negative=True)
+
+    def deadline_s(self, planned_ignition_s: float) -> float:
+        """How long before the planned ignition a trim must be decided (s)."""
+        short = max(self.min_deadline_s, self.deadline_share_of_ignition * planned_ignition_s)
+        return min(self.deadline_before_ignition_s, short)
 
 
 @dataclass(frozen=True)
@@ -68,12 +81,13 @@ def check_trim(
         return TrimDecision(
             False, f"trim {trim * 1e3:+.1f} ms out of bound (|trim| <= {pol.max_abs_trim_s * 1e3:.1f} ms)"
         )
-    deadline = planned - pol.deadline_before_ignition_s
+    lead = pol.deadline_s(planned)
+    deadline = planned - lead
     if now > deadline:
         return TrimDecision(
             False,
             f"late: now {now:.3f} s is past the deadline {deadline:.3f} s "
-            f"({pol.deadline_before_ignition_s:.3f} s before the planned ignition {planned:.3f} s)",
+            f"({lead:.3f} s before the planned ignition {planned:.3f} s)",
         )
     if new <= now:
         return TrimDecision(False, f"new ignition {new:.3f} s is not after now {now:.3f} s")

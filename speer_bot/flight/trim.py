@@ -49,7 +49,7 @@ def judge_trim(
     elif abs(new_ignition_s - planned_ignition_s) > policy.max_abs_trim_s:
         kind = "out_of_bounds"
     elif (
-        now_since_separation_s > planned_ignition_s - policy.deadline_before_ignition_s
+        now_since_separation_s > planned_ignition_s - policy.deadline_s(planned_ignition_s)
         or new_ignition_s <= now_since_separation_s
     ):
         kind = "late"

@@ -44,9 +44,22 @@ def test_trim_into_the_past_is_refused_even_within_bound() -> None:
 
 def test_trim_policy_is_configurable() -> None:
     assert check_trim(8.0, 8.3, 0.5, TrimPolicy(max_abs_trim_s=0.4)).accepted
-    assert not check_trim(8.0, 8.05, 5.5, TrimPolicy(deadline_before_ignition_s=3.0)).accepted
+    assert not check_trim(8.0, 8.05, 5.5, TrimPolicy(deadline_before_ignition_s=3.0, deadline_share_of_ignition=1.0)).accepted
     with pytest.raises(ValueError, match="max_abs_trim_s"):
         TrimPolicy(max_abs_trim_s=-1.0)
+
+
+def test_a_short_coast_keeps_a_share_of_it_for_the_trim_not_a_fixed_second() -> None:
+    """An Earth flight ignites ~1.4 s after separation and the light gates read ~0.7 s in: a fixed
+    1 s deadline would refuse every trim. The deadline shrinks with the coast down to the link's
+    floor; a lunar coast (ignition 7 s) keeps the whole second."""
+    pol = TrimPolicy()
+    assert pol.deadline_s(7.2) == pytest.approx(1.0) and pol.deadline_s(1.41) == pytest.approx(0.423)
+    assert pol.deadline_s(0.5) == pytest.approx(0.25)
+    assert check_trim(1.41, 1.43, 0.8).accepted
+    late = check_trim(1.41, 1.43, 1.0)
+    assert not late.accepted and "0.423 s before the planned ignition" in late.reason
+    assert not check_trim(7.2, 7.21, 6.3).accepted  # the Moon's second is unchanged
 
 
 # ---------------------------------------------------------------- light gate
