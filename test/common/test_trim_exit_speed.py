@@ -44,7 +44,8 @@ def test_trim_into_the_past_is_refused_even_within_bound() -> None:
 
 def test_trim_policy_is_configurable() -> None:
     assert check_trim(8.0, 8.3, 0.5, TrimPolicy(max_abs_trim_s=0.4)).accepted
-    assert not check_trim(8.0, 8.05, 5.5, TrimPolicy(deadline_before_ignition_s=3.0, deadline_share_of_ignition=1.0)).accepted
+    long_deadline = TrimPolicy(deadline_before_ignition_s=3.0, deadline_share_of_ignition=1.0)
+    assert not check_trim(8.0, 8.05, 5.5, long_deadline).accepted
     with pytest.raises(ValueError, match="max_abs_trim_s"):
         TrimPolicy(max_abs_trim_s=-1.0)
 
