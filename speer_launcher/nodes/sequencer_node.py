@@ -107,7 +107,7 @@ PARAMS = (
     ParamSpec(
         "trim_deadline_before_ignition_s",
         1.0,
-        "s, a trim must reach the bot this long before ignition",
+        "s, a trim must reach the bot this long before ignition (a short coast: a share of it, speer_common/trim.py)",
         min_value=0.0,
         max_value=10.0,
     ),
