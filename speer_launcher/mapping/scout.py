@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from speer_common import frame_sidecar
+from speer_common.link.files import RECEIVED_MANIFEST, whole_files
 from speer_common.plan import InputError
 from speer_launcher.flight_dynamics.ballistics import state_at
 from speer_launcher.mapping.height_map import HeightMap
@@ -166,10 +167,13 @@ class ScoutResult:
     cells: int = 0
     refusals: Counter[str] = field(default_factory=Counter)
     rejected_files: list[str] = field(default_factory=list)
+    still_arriving: int = 0  # frames (sidecar or image) the downlink has not listed whole yet
 
     def summary(self) -> str:
         why = ", ".join(f"{k} {v}" for k, v in self.refusals.most_common())
         bad = f"; {len(self.rejected_files)} sidecars refused" if self.rejected_files else ""
+        if self.still_arriving:
+            bad += f"; {self.still_arriving} frames still arriving (not in {RECEIVED_MANIFEST})"
         return (f"{self.frames} frames, {self.posed} with a pose on the coast, {self.pairs_used}/{self.pairs_tried} "
                 f"pairs triangulated ({why or 'none refused'}), {self.points} floor points, {self.cells} cells{bad}")
 
@@ -182,12 +186,21 @@ def build(frames_dir: Path, flight: Flight, base: HeightMap, prior: PitPrior, *,
 
     res = ScoutResult(None, None)
     names = sorted(p for p in Path(frames_dir).glob("cam0_*.json") if NAME.match(p.name))[:MAX_FRAMES]
+    # CFDP writes a file in place as it arrives: where the receiver keeps its list, only what it lists
+    # whole is read (a directory put together by hand has no list, and is read as it is)
+    whole = whole_files(Path(frames_dir)) if (Path(frames_dir) / RECEIVED_MANIFEST).is_file() else None
     usable: list[tuple[float, ScoutFrame, CameraPose]] = []
     for path in names:
+        if whole is not None and path.name not in whole:
+            res.still_arriving += 1
+            continue
         try:
             f = parse_sidecar(path)
         except ScoutError as exc:
             res.rejected_files.append(str(exc))
+            continue
+        if whole is not None and f.image_path.name not in whole:
+            res.still_arriving += 1
             continue
         if (flight.bot_id and f.bot_id != flight.bot_id) or (flight.plan_id and f.plan_id != flight.plan_id):
             continue

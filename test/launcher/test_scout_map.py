@@ -94,6 +94,26 @@ def test_the_scouts_descent_maps_the_floor_within_its_stated_error_and_keeps_the
     assert np.nanmedian(merged.sigma_m[~seen & merged.known()]) == pytest.approx(1.5, abs=0.1)
 
 
+def test_frames_the_downlink_has_not_listed_whole_are_not_read(tmp_path: Path,
+                                                                descent: tuple[Path, Any, PitPrior]) -> None:
+    """CFDP writes a file in place as it arrives: with the receiver's received.txt beside them, a
+    sidecar or an image it does not list is still arriving and is left for the next build."""
+    import shutil
+
+    d, sc, prior = descent
+    for p in d.iterdir():
+        shutil.copy(p, tmp_path / p.name)
+    # sidecars 0..3 whole, but image 3 still coming; the sidecars 10..12 whole, their images never came
+    listed = [f"cam0_{n:06d}.json" for n in (0, 1, 2, 3, 10, 11, 12)] + [f"cam0_{n:06d}.jpg" for n in (0, 1, 2)]
+    (tmp_path / "received.txt").write_text("".join(f"{n} {(tmp_path / n).stat().st_size}\n" for n in listed))
+    res = scout.build(tmp_path, FLIGHT, sc.prior_height_map(), prior)
+    assert res.still_arriving == 4 and res.frames == 3 and res.posed == 3, res.summary()
+    assert "4 frames still arriving (not in received.txt)" in res.summary()
+    (tmp_path / "received.txt").write_text("")  # the list exists and names nothing yet
+    res = scout.build(tmp_path, FLIGHT, sc.prior_height_map(), prior)
+    assert res.still_arriving == 7 and res.frames == 0 and res.scout is None, res.summary()
+
+
 def test_a_flight_at_another_heading_puts_the_same_frames_elsewhere_in_the_map(
     descent: tuple[Path, Any, PitPrior]
 ) -> None:
