@@ -14,7 +14,7 @@ Model
   (trapezoid: second order in the rate's change; the first after a reset, its own sample's),
   composed on the right (body-frame increments):
   q(t_k) = q(t_{k-1}) * exp(omega_mean dt). The exponentials and products are written out in numpy
-  (_quat_exp, _hamilton): the bot's install has no scipy (requirements/bot.txt: a Pi Zero 2 W's
+  (quat_exp, hamilton): the bot's install has no scipy (requirements/bot.txt: a Pi Zero 2 W's
   ~420 MB; test_package_split holds it to that), and test_attitude checks both against scipy's
   Rotation. The steps are composed by a prefix product in log2(N) vectorised passes, not a
   Python loop per sample. Blocks are queued and integrated together at a query or every
@@ -94,7 +94,7 @@ class AttitudeEstimate:
     turned_rad: float  # angle turned since the reset
 
 
-def _hamilton(a: FloatArray, b: FloatArray) -> FloatArray:
+def hamilton(a: FloatArray, b: FloatArray) -> FloatArray:
     """a * b (Hamilton) of scalar-last quaternions stored by component, (4, ...) (x, y, z, w rows:
     scipy's order, transposed so each row is contiguous), broadcast."""
     ax, ay, az, aw = a
@@ -107,7 +107,7 @@ def _hamilton(a: FloatArray, b: FloatArray) -> FloatArray:
     ])
 
 
-def _quat_exp(rotvec: FloatArray) -> FloatArray:
+def quat_exp(rotvec: FloatArray) -> FloatArray:
     """exp of rotation vectors (N, 3) as quaternions (4, N) by component (x, y, z, w): the exact
     rotation by |v| about v/|v|; sin(x/2)/x by its series below 1e-4 rad (no 0/0)."""
     th = np.sqrt(np.einsum("ij,ij->i", rotvec, rotvec))
@@ -123,7 +123,7 @@ def _prefix_products(steps: FloatArray) -> FloatArray:
     p = steps
     shift = 1
     while shift < p.shape[1]:
-        p = np.concatenate([p[:, :shift], _hamilton(p[:, :-shift], p[:, shift:])], axis=1)
+        p = np.concatenate([p[:, :shift], hamilton(p[:, :-shift], p[:, shift:])], axis=1)
         shift *= 2
     return p
 
@@ -195,8 +195,8 @@ class AttitudeEstimator:
             return
         q = np.asarray(loading_attitude_wxyz, dtype=float)
         q_xyzw = np.array([q[1], q[2], q[3], q[0]])
-        step = _quat_exp((w * (exit_t_s - release_t_s))[None, :])
-        q_exit = _hamilton(q_xyzw[:, None], step)[:, 0]
+        step = quat_exp((w * (exit_t_s - release_t_s))[None, :])
+        q_exit = hamilton(q_xyzw[:, None], step)[:, 0]
         x, y, z, qw = (float(c) for c in q_exit / np.linalg.norm(q_exit))
         self.reset(exit_t_s, (qw, x, y, z))
         self._extra_sigma = float(phase_sigma_rad)
@@ -250,8 +250,8 @@ class AttitudeEstimator:
             raise AttitudeError("sample times must be increasing")
         w_mean = 0.5 * (np.vstack([self._w_prev[None, :], w[:-1]]) + w)
         rv = w_mean * dt[:, None]
-        steps = _quat_exp(rv)  # the exact rotation of each step
-        q4 = _hamilton(self._q[:, None], _prefix_products(steps))
+        steps = quat_exp(rv)  # the exact rotation of each step
+        q4 = hamilton(self._q[:, None], _prefix_products(steps))
         q = (q4 / np.sqrt(np.einsum("ij,ij->j", q4, q4))).T
         turned = self._turned + np.cumsum(np.linalg.norm(rv, axis=1))
         self._q = q[-1].copy()

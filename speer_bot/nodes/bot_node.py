@@ -75,6 +75,7 @@ from speer_bot.drivers.fire_pulse import FirePulse
 from speer_bot.drivers.igniter import IGNITER_BACKENDS, IgniterBackend
 from speer_bot.drivers.imu import IMU_BACKENDS, ImuBackend
 from speer_bot.flight.attitude import AttitudeError, AttitudeEstimator, ErrorModel
+from speer_bot.flight.capture_phase import NADIR, delay_to_look
 from speer_bot.flight.core import CoreConfig, FlightCore
 from speer_bot.flight.flight_loop import FlightLoop, LoopBlock
 from speer_bot.flight.imu_record import FlightImuRecord
@@ -82,7 +83,7 @@ from speer_bot.flight.self_protection import ProtectionConfig, SelfProtection
 from speer_bot.flight.states import State, Transition
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import BackendError, StartupError
-from speer_common.frame_sidecar import FrameSidecar, SidecarError
+from speer_common.frame_sidecar import BORESIGHT_BODY, FrameSidecar, SidecarError
 from speer_common.health import Level
 from speer_common.ignition_plan import IgnitionPlan, PlanError
 from speer_common.params import ParamSpec, declare
@@ -95,6 +96,11 @@ ODR_CHOICES = (12.5, 26.0, 52.0, 104.0, 208.0, 416.0, 833.0, 1660.0, 3330.0, 666
 IN_LAUNCHER = (State.SAFE, State.PLAN_LOADED, State.ARMED)
 FLIGHT_OVER = (State.SAFED, State.SCIENCE)
 IN_FLIGHT = (State.LAUNCHED, State.COAST, State.BURN)  # out of the tube, not yet at rest
+LOOKS = {"nadir": NADIR, "none": None}  # the camera's look directions in flight (launch frame)
+
+
+def _look_check(v: Any) -> str | None:
+    return None if v in LOOKS else f"camera_look {v!r} is not one of {', '.join(sorted(LOOKS))}"
 
 
 def _odr_check(v: Any) -> str | None:
@@ -123,6 +129,9 @@ PARAMS = (
     ParamSpec("flight_camera_hz", 0.0, "camera frames per second from the launch to the landing (Hz; 0: camera_hz): "
               "a scout images its descent densely and the floor it sits on rarely", min_value=0.0, max_value=30.0,
               read_only=True),
+    ParamSpec("camera_look", "nadir", "in flight, each frame waits (up to one frame period) for the spin phase that "
+              "points the camera nearest this launch-frame direction: nadir, or none (on the timer alone)",
+              read_only=True, check=_look_check),
     ParamSpec("modem_poll_s", 1.0, "modem status query period (s): a fault is seen within about two of these",
               min_value=0.5, max_value=600.0),
     ParamSpec("health_poll_s", 0.2, "device health judgement period (IMU WHO_AM_I due, FIFO counters, modem)",
@@ -241,6 +250,10 @@ class BotNode(Node):
         self.timer_poll = self.create_timer(1.0 / float(p["poll_hz"]), self.on_service)
         self.timer_telemetry = self.create_timer(1.0 / float(p["telemetry_hz"]), self.on_telemetry)
         self.timer_camera = self.create_timer(1.0 / max(float(p["camera_hz"]), 0.01), self.on_camera)
+        self._last_rate = np.full(3, np.nan)  # the latest bias-corrected body rate (the look phase's spin)
+        self.timer_look = self.create_timer(1.0, self._on_look)  # one-shot: a capture at its spin phase
+        self.timer_look.cancel()
+        self._look_pending = False
         self.timer_modem = self.create_timer(float(p["modem_poll_s"]), self.on_modem)
         self.timer_health = self.create_timer(float(p["health_poll_s"]), self.on_health)
         self.health.ok("bot_node up: igniter safe, core SAFE")
@@ -490,7 +503,10 @@ class BotNode(Node):
             phase = float(np.linalg.norm(w)) * RELEASE_TIMING_SIGMA_S
             self.attitude.anchor_at_exit(exit_t, exit_t, plan.loading_attitude if plan is not None else None, w, phase)
         try:
-            self.attitude.update(t, self.core.corrected_gyro(g))
+            w = self.core.corrected_gyro(g)
+            self.attitude.update(t, w)
+            if len(w):
+                self._last_rate = np.asarray(w[-1], dtype=float)
         except AttitudeError as exc:
             self.health.error(type(exc).__name__, f"attitude: {exc}")
 
@@ -683,7 +699,43 @@ class BotNode(Node):
             or self._camera_job is not None
             or not math.isfinite(self.core.last_t)  # no IMU time to stamp the frame with yet
             or self.loop.quiet(self.core.last_t)  # the ignition is near: the GIL stays free for its waiter
+            or self._look_pending
         ):
+            return
+        delay = self._look_delay()
+        if delay is None:
+            self._start_capture()
+            return
+        self._look_pending = True
+        self.timer_look.timer_period_ns = max(1, round(delay * 1e9))
+        self.timer_look.reset()
+
+    def _look_delay(self) -> float | None:
+        """Seconds to the spin phase that points the camera at `camera_look` within one frame period,
+        or None: capture now (not in flight, no attitude, no spin, or the phase is now)."""
+        look = LOOKS.get(str(self.params["camera_look"]))
+        if look is None or self.core.state not in IN_FLIGHT:
+            return None
+        est = self.attitude.latest()
+        if est is None:
+            return None
+        hz = float(self.params["flight_camera_hz"]) or float(self.params["camera_hz"])
+        phase = delay_to_look(est.q_wxyz, self._last_rate, BORESIGHT_BODY, look, horizon_s=1.0 / max(hz, 0.01))
+        if phase is None or phase.delay_s < 2e-3:
+            return None
+        if self.loop.quiet(self.core.last_t + phase.delay_s):  # it would open within the ignition's quiet
+            return None
+        self.health.count("camera_frames_phased")
+        return phase.delay_s
+
+    def _on_look(self) -> None:
+        self.timer_look.cancel()
+        self._look_pending = False
+        if self._camera_job is None and not self.loop.quiet(self.core.last_t):
+            self._start_capture()
+
+    def _start_capture(self) -> None:
+        if self.camera is None:
             return
         self._camera_meta = self._capture_meta()
         self._camera_job = self._camera_pool.submit(self.camera.read)

@@ -12,9 +12,9 @@ from speer_bot.flight.attitude import (
     AttitudeError,
     AttitudeEstimator,
     ErrorModel,
-    _hamilton,
     _prefix_products,
-    _quat_exp,
+    hamilton,
+    quat_exp,
 )
 
 ODR_HZ = 1660.0
@@ -65,7 +65,7 @@ def test_hamilton_and_prefix_products_agree_with_scipy() -> None:
     rng = np.random.default_rng(1)
     r = Rotation.random(37, random_state=rng)
     q = r.as_quat().T
-    prod = _hamilton(q[:, :-1], q[:, 1:])
+    prod = hamilton(q[:, :-1], q[:, 1:])
     ref = (r[:-1] * r[1:]).as_quat()
     assert np.allclose(np.abs(np.einsum("ij,ji->i", ref, prod)), 1.0, atol=1e-12)
     p = _prefix_products(q)
@@ -80,7 +80,7 @@ def test_quat_exp_agrees_with_scipy_rotvec() -> None:
     rv = np.vstack([rng.normal(0.0, 1.0, (20, 3)), rng.normal(0.0, 1e-6, (5, 3)), np.zeros((1, 3)),
                     [[math.pi, 0.0, 0.0]], rng.normal(0.0, 2e-4, (5, 3))])
     ref = Rotation.from_rotvec(rv).as_quat()
-    got = _quat_exp(rv).T
+    got = quat_exp(rv).T
     assert np.allclose(np.abs(np.einsum("ij,ij->i", ref, got)), 1.0, atol=1e-14)
     assert np.allclose(np.linalg.norm(got, axis=1), 1.0, atol=1e-15)
 

@@ -383,10 +383,16 @@ def test_each_frame_has_a_sidecar_whose_attitude_matches_the_worlds_truth(  # ty
         w.advance(t_s)
         return quat_mul(quat_conj(launch_to_terrain(w.azimuth_rad)[None, :]), w.bot().q[None, :])[0]
 
-    errors = []
+    errors, looks = [], []
     for t_cap in (0.55, 0.9, RELEASE_S + 0.5, RELEASE_S + 1.5):
         rig.feed(world, rig.node.core.last_t + 1e-6, t_cap)
         rig.node.on_camera()
+        if rig.node._look_pending:  # in flight the frame waits for the spin phase nearest nadir
+            delay = rig.node.timer_look.timer_period_ns * 1e-9
+            assert 0.0 < delay < 1.0 / 1.0  # within one frame period (camera_hz 1)
+            rig.feed(world, rig.node.core.last_t + 1e-6, t_cap + delay)
+            rig.node._on_look()
+            looks.append((rig.node._frames, rig.node._last_rate.copy()))
         job = rig.node._camera_job
         assert job is not None
         job.result(timeout=5.0)
@@ -417,6 +423,21 @@ def test_each_frame_has_a_sidecar_whose_attitude_matches_the_worlds_truth(  # ty
     # phased to the spin, as the world's release models it): the flown frames match the truth too
     flown = [e for e in errors if e[0] != "ARMED"]
     assert len(flown) == 2 and all(err < 3.0 * math.sqrt(3.0) * sigma for _s, err, sigma in flown), errors
+    # a flown frame that waited was opened at its turn's closest approach to nadir (the truth's
+    # boresight over the turn around the capture, at the constant body rate of the coast; a frame
+    # whose best phase within its period is now is taken at once)
+    from scipy.spatial.transform import Rotation
+
+    assert looks and all(k >= 2 for k, _w in looks)  # out of the tube only
+    for k, w in looks:
+        side = parse(files[k].read_bytes())
+        qw, qx, qy, qz = truth_q(side.imu_time_s)
+        period = 2 * math.pi / float(np.linalg.norm(w))
+        tau = np.linspace(-0.5 * period, 0.5 * period, 721)
+        down = (Rotation.from_quat([qx, qy, qz, qw]) * Rotation.from_rotvec(np.outer(tau, w))).apply([0, 0, -1.0])
+        cos_now, cos_best = -float(down[360, 2]), -float(np.min(down[:, 2]))
+        assert math.degrees(math.acos(min(1.0, cos_now))) < math.degrees(math.acos(min(1.0, cos_best))) + 10.0, (
+            cos_now, cos_best)
     assert rig.node.attitude.counters.get("exit_anchors") == 1
 
 
