@@ -203,14 +203,16 @@ def test_every_lunar_scenario_flies_without_air() -> None:
 
 def test_a_moon_run_is_unchanged_bit_for_bit() -> None:
     """Monte Carlo on test_pit_40m (6 runs, seed 5) as the tree flew it before the world had air
-    (numbers recorded on the main branch at that commit): the vacuum path costs and changes nothing."""
+    (numbers recorded on the main branch at that commit): the vacuum path costs and changes nothing.
+    Re-recorded once since, when the tube's elevation error began to turn the bot held in it (the
+    thrust axis with the tube: touchdown speeds moved by 0.06 m/s at most, landing errors 0.03 m)."""
     r = mc.run("test_pit_40m", runs=6, seed=5, workers=1, with_baseline=False)
     assert r.finite.touchdown_speed_mps.tolist() == [
-        1.174265467859191, 1.423634831404501, 2.574110430900262, 1.9397046899456905, 2.0420761764800166,
-        1.3771528903033152]
+        1.1856376638364536, 1.440884824855526, 2.571982991602895, 1.883387782359574, 2.027371328558082,
+        1.4339132538570876]
     assert r.finite.landing_error_m.tolist() == [
-        1.6453677086144274, 1.6064215701918492, 5.0811954633042635, 0.47354258591753434, 4.277961208533484,
-        0.7046818335299944]
+        1.627648228484484, 1.6115032203292587, 5.074655477527118, 0.47418851684081303, 4.24755813299184,
+        0.7068448938013391]
 
 
 def test_earth_air_slows_the_flight_the_moon_does_not(tmp_path: Path) -> None:

@@ -623,8 +623,15 @@ def test_world_and_monte_carlo_leave_the_tube_with_the_loading_attitude(  # type
     w.advance(w.release_t)
     q_world = w.bot().q
     expect = quat_mul(launch_to_terrain(math.radians(20.0))[None, :], plan_loading_attitude(plans[0])[None, :])[0]
-    np.testing.assert_allclose(b.exit_attitude[0], expect, atol=1e-12)
-    np.testing.assert_allclose(q_world, expect, atol=1e-12)
+    np.testing.assert_allclose(b.exit_attitude[0], expect, atol=1e-12)  # no elevation error drawn
+    # the world's tube landed off its command by the servo's repeatability, and the bot turned with it
+    e = w.elevation_error_rad
+    assert e != 0.0 and abs(e) < 5 * math.radians(sc.noise.launch_angle_deg)
+    assert w.record is not None and w.record.launch_angle_rad == pytest.approx(plans[0].launch_angle_rad + e, abs=1e-15)
+    turn = np.array([math.cos(0.5 * e), 0.0, -math.sin(0.5 * e), 0.0])
+    tilted = quat_mul(launch_to_terrain(math.radians(20.0))[None, :],
+                      quat_mul(turn[None, :], plan_loading_attitude(plans[0])[None, :]))[0]
+    np.testing.assert_allclose(q_world, tilted, atol=1e-12)
     assert mid.phase == "loaded"
     rel = quat_mul(quat_conj(mid.q[None, :]), q_world[None, :])[0]
     turned = 2.0 * math.atan2(float(np.linalg.norm(rel[1:])), abs(float(rel[0])))

@@ -420,7 +420,10 @@ def fly_plans(
     az = sc.launcher_pose.azimuth_rad
     q_az = np.broadcast_to(launch_to_terrain(az), (m, 4))
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
-    q0 = quat_mul(q_az, plan_loading_attitudes(ps))
+    # the bot is held in the tube: the tube's elevation error turns it too (about the launch frame's y)
+    err = d.launch_angle_err_rad[idx]
+    turn = np.stack([np.cos(0.5 * err), np.zeros(m), -np.sin(0.5 * err), np.zeros(m)], axis=-1)
+    q0 = quat_mul(q_az, quat_mul(turn, plan_loading_attitudes(ps)))
     w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], tr.bot.radius_m, lt.wheel_radius_m)
     # loading roll error about the thrust axis; then the latch opens dt off the command while the
     # wheels keep spinning the bot, so it leaves the tube advanced by w dt. Its ignition clock starts

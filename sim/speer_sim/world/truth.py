@@ -8,6 +8,7 @@ config says:
     truth:
       bot: {mass_kg: 1.05}
       launcher: {spring_efficiency: 0.90}
+      aim: {elevation_offset_deg: 0.5}   # the elevation servo's horn: the tube sits 0.5 deg high
 
 The world flies this truth; a plan reaches it only as actuator commands (stepper target, elevation,
 wheel speeds, loading attitude, ignition time), so a planner told the wrong mass or efficiency lands
@@ -17,6 +18,7 @@ and apply to the planner and to this truth alike (`with_launcher`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -37,6 +39,7 @@ FloatArray = NDArray[np.float64]
 class Truth:
     bot: BotParams  # true mass (with the loaded motor) and radius
     launcher: LauncherParams  # true launcher mechanics
+    elevation_offset_rad: float = 0.0  # the elevation servo's horn: the tube sits this far above the commanded
 
     def spring(self) -> SpringParams:
         """The stroke model's spring chain for this launcher, its friction and drag calibrated to the
@@ -75,9 +78,20 @@ def from_mapping(data: Mapping[str, Any] | None, base: Truth | None = None) -> T
     t = base or nominal()
     data = dict(data or {})
     groups: dict[str, Any] = {"bot": t.bot, "launcher": t.launcher}
+    aim = data.pop("aim", None) or {}
     for key in data:
         if key not in groups:
-            raise FieldError(f"truth.{key}", "unknown section (allowed: bot, launcher)")
+            raise FieldError(f"truth.{key}", "unknown section (allowed: bot, launcher, aim)")
+    if not isinstance(aim, Mapping):
+        raise FieldError("truth.aim", f"must be a mapping, got {type(aim).__name__}")
+    offset = t.elevation_offset_rad
+    for k, v in aim.items():
+        if k != "elevation_offset_deg":
+            raise FieldError(f"truth.aim.{k}", "unknown field (allowed: elevation_offset_deg)")
+        deg = number(f"truth.aim.{k}", v)
+        if not abs(deg) <= 10.0:
+            raise FieldError(f"truth.aim.{k}", f"|{deg}| deg is beyond a servo horn's 10 deg")
+        offset = math.radians(deg)
     out: dict[str, Any] = {}
     for key, current in groups.items():
         sec = data.get(key, {}) or {}
@@ -93,4 +107,4 @@ def from_mapping(data: Mapping[str, Any] | None, base: Truth | None = None) -> T
             out[key] = replace(current, **vals)
         except InputError as exc:
             raise FieldError(f"truth.{key}", str(exc)) from exc
-    return Truth(out["bot"], out["launcher"])
+    return Truth(out["bot"], out["launcher"], offset)

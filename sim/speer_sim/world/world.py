@@ -83,6 +83,11 @@ class EventPolicy:
     max_ignition_replay_s: float = 0.0
 
 
+def _elevation_turn(rad: float) -> FloatArray:
+    """The rotation (w, x, y, z) raising a launch-frame direction by rad (x toward z: -rad about y)."""
+    return np.array([math.cos(0.5 * rad), 0.0, -math.sin(0.5 * rad), 0.0])
+
+
 def _finite(event: str, values: FloatArray | tuple[float, ...]) -> None:
     if not np.all(np.isfinite(np.asarray(values, dtype=float))):
         raise ActuatorEventError(f"{event}: non-finite value in {list(values)}")
@@ -160,6 +165,10 @@ class SimWorld:
         self.truth = truth if truth is not None else sc.truth
         self.lp = self.truth.launcher
         self.rng = np.random.default_rng(seed)
+        # the elevation servo's repeatability on a stream of its own: drawing it does not shift the
+        # spring, slip, motor and air draws every scenario's recorded numbers were made with
+        self._aim_rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, 0xA1])
+        self.elevation_error_rad = 0.0  # the tube's true elevation minus the commanded one
         self.policy = policy or EventPolicy()
         self.imu_odr_hz = float(imu_odr_hz)
         self.steps = (coast_step_s, burn_step_s)
@@ -291,7 +300,13 @@ class SimWorld:
 
     def _apply(self, kind: str, v: tuple[float, ...]) -> None:
         if kind == "elevation":
-            self.elevation_rad = v[0]
+            # the servo lands within its repeatability of where it is sent, off by its horn's offset
+            # (the truth's aim section); the bot held in the tube turns with it
+            err = self.truth.elevation_offset_rad
+            if self.noise:
+                err += float(self._aim_rng.normal(0.0, math.radians(self.sc.noise.launch_angle_deg)))
+            self._tilt(err)
+            self.elevation_rad = v[0] + err
         elif kind == "preload":
             self.compression_m = v[0]
         elif kind == "wheels":
@@ -418,7 +433,7 @@ class SimWorld:
             th,
             v0 * np.array([math.cos(th), 0.0, math.sin(th)]),
             w_b.copy(),
-            self.q_load.copy(),
+            quat_mul(_elevation_turn(self.elevation_error_rad)[None, :], self.q_load[None, :])[0],  # with the tube
             float(st.efficiency[0]),
             float(self.azimuth_rad),
             motor_impulse_ns=self.motor.total_impulse_ns,
@@ -547,8 +562,21 @@ class SimWorld:
         return body_rates(self.wheels[0], self.wheels[1], self._slips[0], self._slips[1], r_bot, r_wheel)[0]
 
     def _q_load_terrain(self) -> FloatArray:
-        """The loading attitude (a launch-frame command) in the terrain frame."""
-        return quat_mul(launch_to_terrain(self.azimuth_rad)[None, :], self.q_load[None, :])[0]
+        """The loading attitude (a launch-frame command, given relative to the tube at its commanded
+        elevation) in the terrain frame, turned with the tube by its elevation error."""
+        q = quat_mul(_elevation_turn(self.elevation_error_rad)[None, :], self.q_load[None, :])
+        return quat_mul(launch_to_terrain(self.azimuth_rad)[None, :], q)[0]
+
+    def _tilt(self, err_rad: float) -> None:
+        """The tube's elevation error becomes err_rad: a bot in the wheels turns with the tube (its
+        attitude continuous, turned by the change about the launch frame's y axis)."""
+        d = err_rad - self.elevation_error_rad
+        self.elevation_error_rad = err_rad
+        if d == 0.0 or self.latch_t is not None:
+            return
+        l2t = launch_to_terrain(self.azimuth_rad)
+        turn = quat_mul(quat_mul(l2t[None, :], _elevation_turn(d)[None, :]), quat_conj(l2t[None, :]))
+        self._spin_ref = (self.t_s, quat_mul(turn, self._loaded_attitude(self.t_s))[0])
 
     def _loaded_attitude(self, t: FloatArray | float) -> FloatArray:
         t_ref, q_ref = self._spin_ref
