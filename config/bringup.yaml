@@ -3,7 +3,11 @@
 # node on the command line: `bringup -b rangefinder=sf11_serial`. All nodes run in namespace
 # /launcher; sim backends talk to sim_world (/sim/...), real ones to the devices.
 namespace: launcher
-executor_threads: 8          # the sequencer blocks one thread per mission; actions block one each
+# composed: events (rclpy's EventsExecutor, its queue in C++; the coroutines the callbacks await
+# are stepped by the spin loop: speer_common/composed_executor.py) or threads (rclpy's
+# MultiThreadedExecutor of executor_threads, which rebuilds its wait set in Python per callback)
+executor: events
+executor_threads: 8          # threads only
 nodes:
   rangefinder:
     class: speer_launcher.nodes.rangefinder_node:RangefinderNode

@@ -14,6 +14,7 @@ from typing import Any
 
 import yaml
 
+from speer_common.composed_executor import EXECUTORS
 from speer_common.errors import StartupError
 from speer_common.paths import config_dir
 
@@ -37,6 +38,7 @@ class Graph:
     namespace: str
     executor_threads: int
     nodes: tuple[NodeEntry, ...]
+    executor: str = "events"  # speer_common/composed_executor.py: events | threads
 
     def names(self) -> list[str]:
         return [n.name for n in self.nodes]
@@ -103,10 +105,13 @@ def load_graph(
     threads = data.get("executor_threads", 8)
     if not isinstance(threads, int) or not 2 <= threads <= 64:
         raise GraphError(f"bring-up file {p}: executor_threads must be an integer in [2, 64], got {threads!r}")
+    executor = data.get("executor", "events")
+    if executor not in EXECUTORS:
+        raise GraphError(f"bring-up file {p}: executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
     ns = data.get("namespace", "launcher")
     if not isinstance(ns, str) or not ns.strip("/"):
         raise GraphError(f"bring-up file {p}: namespace must be a non-empty string")
-    return Graph("/" + ns.strip("/"), threads, tuple(entries))
+    return Graph("/" + ns.strip("/"), threads, tuple(entries), executor)
 
 
 def ros_args(entry: NodeEntry, graph: Graph, use_sim_time: bool) -> list[str]:

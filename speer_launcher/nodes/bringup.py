@@ -1,10 +1,11 @@
 """`bringup`: the whole launcher graph from config/bringup.yaml, composed in one process (default)
 or as separate processes (`--separate`), as `ros2 launch` would start it.
 
-    ros2 run speer bringup [--config FILE] [-b NODE=BACKEND ...] [--use-sim-time] [--separate]
+    ros2 run speer bringup [--config FILE] [-b NODE=BACKEND ...] [--use-sim-time] [--separate] [--executor events|threads]
 
-Composed: every node in one process on one MultiThreadedExecutor (the sequencer blocks one thread
-per mission; the rest serve callbacks). Why: a bare rclpy process costs ~60 MB RSS and the Pi Zero 2 W
+Composed: every node in one process on the graph's `executor` (speer_common/composed_executor.py):
+`events` (default), rclpy's EventsExecutor (the sequencer's mission runs on a thread of its own),
+or `threads`, one MultiThreadedExecutor. Why one process: a bare rclpy process costs ~60 MB RSS and the Pi Zero 2 W
 has ~360 MB usable, so ten launcher processes would not fit (bench/bench_bringup_memory.py measures
 both). Separate: each node is its own `lib/speer/<executable>` with the same --ros-args; a node that
 dies takes the bring-up down (exit status 1) so a supervisor restarts the set.
@@ -25,6 +26,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from speer_common import heap
+from speer_common.composed_executor import EXECUTORS
 from speer_common.errors import StartupError
 from speer_launcher.bringup.graph import Graph, GraphError, load_graph, ros_args
 
@@ -50,6 +52,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     )
     ap.add_argument("--use-sim-time", action="store_true", help="all nodes on /clock (simulated world)")
     ap.add_argument("--separate", action="store_true", help="one process per node instead of one composed process")
+    ap.add_argument("--executor", choices=EXECUTORS, default=None,
+                    help="composed: override the bring-up file's executor (events | threads)")
     return ap.parse_args(list(argv))
 
 
@@ -133,22 +137,22 @@ def share_clock(nodes: Sequence[Any]) -> int:
 
 def run_composed(graph: Graph, use_sim_time: bool) -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
+    from speer_common.composed_executor import ComposedExecutor
     from speer_common.node_main import shutdown_guard
 
     rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)  # ours: safe first, then stop
     nodes: list[Any] = []
     try:
         nodes = compose(graph, use_sim_time)
-        executor = MultiThreadedExecutor(num_threads=graph.executor_threads)
-        for node in nodes:
-            executor.add_node(node)
+        executor = ComposedExecutor(nodes, graph.executor, graph.executor_threads)
         shutdown_guard(nodes, executor).install()
         heap.start_trimmer()  # the composed process returns its bursts of temporaries
         print(
-            f"bringup: {len(nodes)} nodes composed in pid {os.getpid()}: {', '.join(graph.names())}",
+            f"bringup: {len(nodes)} nodes composed in pid {os.getpid()} ({graph.executor} executor): "
+            f"{', '.join(graph.names())}",
             file=sys.stderr,
             flush=True,
         )
@@ -234,10 +238,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(raw)
     try:
         graph = load_graph(args.config or None, backend_overrides(args.backend), param_overrides(args.param))
-        if namespace:
-            import dataclasses
+        import dataclasses
 
+        if namespace:
             graph = dataclasses.replace(graph, namespace="/" + namespace.strip("/"))
+        if args.executor:
+            graph = dataclasses.replace(graph, executor=args.executor)
     except GraphError as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2

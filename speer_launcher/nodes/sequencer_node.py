@@ -13,8 +13,10 @@ ROS interface (names relative to /launcher unless absolute):
   `spin/stop`; topics `exit_speed`, `/bot/flight_state`, `/bot/telemetry`, `/bot/imu`.
 The steps, their checks and the abort rules are the pure core speer_launcher/mission/sequence.py;
 this node only turns each step into its service/action call with the step's timeout (node clock,
-so sim time in simulation) and polls the operator's cancel while it waits. Runs on a
-MultiThreadedExecutor: the mission blocks one thread, the replies arrive on the others.
+so sim time in simulation) and polls the operator's cancel while it waits. The mission runs on a
+thread of its own ("mission"; the action's callback awaits it), so it blocks no executor thread:
+the replies it waits for arrive on the executor, single-threaded (the composed graph's
+EventsExecutor) or not.
 Parameters: config/sequencer.yaml (timeouts per step, tolerances, range samples, trim policy).
 """
 
@@ -655,7 +657,7 @@ class SequencerNode(Node):
             self,
             LaunchBot,
             "sequencer/launch_bot",
-            execute_callback=self.execute,
+            execute_callback=self.execute_on_thread,
             goal_callback=self.on_goal,
             cancel_callback=lambda _g: CancelResponse.ACCEPT,
             callback_group=self.cb_group,
@@ -864,6 +866,26 @@ class SequencerNode(Node):
             return GoalResponse.REJECT
         self.running = True
         return GoalResponse.ACCEPT
+
+    async def execute_on_thread(self, goal_handle: Any) -> Any:
+        """The action's callback: execute() on the mission thread, awaited here. Why a thread: the
+        mission waits (step timeouts, the bot's flight) for replies that other callbacks deliver,
+        and a single-threaded executor would deliver none while a callback of its own blocks."""
+        from rclpy.task import Future
+
+        done: Future = Future()
+        executor = self.executor
+
+        def mission() -> None:
+            try:
+                done.set_result(self.execute(goal_handle))
+            except BaseException as exc:  # noqa: BLE001 - handed to the awaiting callback, raised there
+                done.set_exception(exc)
+            if executor is not None:
+                executor.wake()  # a Python executor polls its tasks only when woken
+
+        threading.Thread(target=mission, name="mission", daemon=True).start()
+        return await done
 
     def execute(self, goal_handle: Any) -> Any:
         from speer_msgs.action import LaunchBot
