@@ -1,14 +1,16 @@
 """`bringup`: the whole launcher graph from config/bringup.yaml, composed in one process (default)
 or as separate processes (`--separate`), as `ros2 launch` would start it.
 
-    ros2 run speer bringup [--config FILE] [-b NODE=BACKEND ...] [--use-sim-time] [--separate] [--executor events|threads]
+    ros2 run speer bringup [--config FILE] [-b NODE=BACKEND ...] [--use-sim-time] [--separate]
+                           [--executor events|threads]
 
-Composed: every node in one process on the graph's `executor` (speer_common/composed_executor.py):
-`events` (default), rclpy's EventsExecutor (the sequencer's mission runs on a thread of its own),
-or `threads`, one MultiThreadedExecutor. Why one process: a bare rclpy process costs ~60 MB RSS and the Pi Zero 2 W
-has ~360 MB usable, so ten launcher processes would not fit (bench/bench_bringup_memory.py measures
-both). Separate: each node is its own `lib/speer/<executable>` with the same --ros-args; a node that
-dies takes the bring-up down (exit status 1) so a supervisor restarts the set.
+Composed: every node in one process on the graph's `executor`
+(speer_common/composed_executor.py): `events` (default), rclpy's EventsExecutor (the sequencer's
+mission runs on a thread of its own), or `threads`, one MultiThreadedExecutor. Why one process:
+a bare rclpy process costs ~60 MB RSS and the Pi Zero 2 W has ~360 MB usable, so ten launcher
+processes would not fit (bench/bench_bringup_memory.py measures both). Separate: each node is its
+own `lib/speer/<executable>` with the same --ros-args; a node that dies takes the bring-up down
+(exit status 1) so a supervisor restarts the set.
 A node that cannot start (unknown backend, bad parameter) stops the bring-up with its one-line
 reason and exit status 2, and nothing is left running.
 """
