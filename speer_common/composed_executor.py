@@ -114,8 +114,8 @@ class _ParkedExecute:
 
 class ComposedExecutor:
     """Spins a composed graph: `events` on one EventsExecutor with a CoroutineLot (see the module),
-    `threads` on one MultiThreadedExecutor of `threads`. spin() returns when shutdown() is called
-    or the context shuts down."""
+    `threads` on one MultiThreadedExecutor of `threads`. spin() returns after request_stop() (a
+    moment's drain, then the executor shut down), shutdown() or the context's shutdown."""
 
     def __init__(self, nodes: Sequence[Any], kind: str = "events", threads: int = 8, context: Any = None) -> None:
         import rclpy
@@ -142,20 +142,33 @@ class ComposedExecutor:
                 self.executor.add_node(node)
 
     def spin(self) -> None:
-        if self.kind != "events":
-            self.executor.spin()
-            return
-        # spin_once in a loop, never the EventsExecutor's spin(): each return is where the parked
-        # coroutines step, and where the process's signal handlers (Python, main thread) get to run
+        # spin_once in a loop, never the executors' spin(): each return is where the parked
+        # coroutines step and the process's signal handlers (Python, main thread) get to run, and
+        # a stop is seen (rclpy's Executor.shutdown from another thread could leave spin() waiting)
         while not self._stopped.is_set() and self._context.ok():
-            self.executor.spin_once(timeout_sec=SPIN_ONCE_S)
-            if len(self.lot):
-                self.lot.step_all()
+            self._spin_once(SPIN_ONCE_S)
+        if self._context.ok():
+            from speer_common.node_main import drain
+
+            drain(self._spin_once)
+        self.executor.shutdown(timeout_sec=1.0)
+
+    def _spin_once(self, timeout_sec: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout_sec)
+        if len(self.lot):
+            self.lot.step_all()
+
+    def request_stop(self) -> None:
+        """End spin() (from any thread): it spins a moment more for the replies in flight, then
+        shuts the executor down and returns."""
+        self._stopped.set()
+        self.executor.wake()
 
     def wake(self) -> None:
         """From another thread: something a parked coroutine awaits is done; step it soon."""
         self.executor.wake()
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
+        """Stop at once (no drain); True when the executor stopped within timeout_sec."""
         self._stopped.set()
         return bool(self.executor.shutdown(timeout_sec=timeout_sec))

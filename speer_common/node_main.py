@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import signal
 import sys
+import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from speer_common.errors import StartupError
+
+STOP_POLL_S = 0.25  # the longest a node process's spin waits before it looks for a stop
+DRAIN_S = 0.3  # spun after the stop: the replies the safing produced go out
 
 
 def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, threads: int = 0) -> int:
@@ -33,12 +38,20 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, thre
                 signal.signal(sig, handler)
         executor = MultiThreadedExecutor(num_threads=threads) if threads > 0 else SingleThreadedExecutor()
         executor.add_node(node)
-        guard = shutdown_guard([node], executor)
+        stopped = threading.Event()
+        guard = shutdown_guard([node], executor, on_stop=stopped.set)
         guard.install()
         if early:
             print(f"{_exe_name()}: {signal.Signals(early[0]).name} during start: stopping", file=sys.stderr)
             return 0
-        executor.spin()
+        # spin_once with a timeout, not spin(): rclpy's Executor.shutdown() from the safing thread
+        # triggers its guard condition and destroys it at once; a spin that was between waits then
+        # waits on a wait set without it, and with nothing else arriving (the world stopped, no
+        # /clock) it never returned: the process was killed 10 s later instead of stopping
+        while rclpy.ok() and not stopped.is_set():
+            executor.spin_once(timeout_sec=STOP_POLL_S)
+        drain(executor.spin_once)
+        executor.shutdown(timeout_sec=1.0)
     except StartupError as exc:
         print(f"{_exe_name()}: {exc}", file=sys.stderr)
         return 2
@@ -51,7 +64,16 @@ def run_node(factory: Callable[[], Any], args: Sequence[str] | None = None, thre
     return 0
 
 
-def shutdown_guard(nodes: Sequence[Any], executor: Any, timeout_s: float | None = None) -> Any:
+def drain(spin_once: Callable[..., Any], drain_s: float | None = None) -> None:
+    """Spin a little after the stop, before the executor shuts down: what the safing finished (the
+    mission's result to the operator, the last state) is still sent, not cut off with the spin."""
+    end = time.monotonic() + (DRAIN_S if drain_s is None else drain_s)
+    while time.monotonic() < end:
+        spin_once(timeout_sec=0.05)
+
+
+def shutdown_guard(nodes: Sequence[Any], executor: Any, timeout_s: float | None = None,
+                   on_stop: Callable[[], None] | None = None) -> Any:
     """SIGINT/SIGTERM handlers (speer_common/safe_shutdown.py) that run every node's `safe_shutdown`
     (the sequencer's abort-and-safe of a running mission) while `executor` spins, then stop it."""
     from speer_common.safe_shutdown import SafeShutdown
@@ -65,8 +87,12 @@ def shutdown_guard(nodes: Sequence[Any], executor: Any, timeout_s: float | None 
 
     def stop() -> None:
         # only the executor: its spin returns and the main thread destroys the nodes (each safes its
-        # device) and shuts rclpy down; shutting the context down from here would break that spin
-        executor.shutdown(timeout_sec=1.0)
+        # device) and shuts rclpy down; shutting the context down from here would break that spin.
+        # on_stop: the spin's owner ends its loop itself (and shuts the executor down after it)
+        if on_stop is not None:
+            on_stop()
+        else:
+            executor.shutdown(timeout_sec=1.0)
 
     return SafeShutdown(safe, stop, limit)
 

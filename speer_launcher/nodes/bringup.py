@@ -150,7 +150,7 @@ def run_composed(graph: Graph, use_sim_time: bool) -> int:
     try:
         nodes = compose(graph, use_sim_time)
         executor = ComposedExecutor(nodes, graph.executor, graph.executor_threads)
-        shutdown_guard(nodes, executor).install()
+        shutdown_guard(nodes, executor, on_stop=executor.request_stop).install()
         heap.start_trimmer()  # the composed process returns its bursts of temporaries
         print(
             f"bringup: {len(nodes)} nodes composed in pid {os.getpid()} ({graph.executor} executor): "
