@@ -28,6 +28,8 @@ from speer_launcher.drivers.sf11.parser import (
     Reading,
 )
 
+LOST_CAST_PERIODS = 20  # a cast unanswered this many reading periods (1 s at 20 Hz) is asked again
+
 SIM_SPECS = (
     ParamSpec("ray_cast_service", "/sim/ray_cast", "sim: the world's speer_msgs/RayCast service", read_only=True),
     ParamSpec("noise_m", 0.1, "sim: 1-sigma range noise, m", min_value=0.0, max_value=5.0, read_only=True),
@@ -79,14 +81,17 @@ class SimRangefinder(NoOpLifecycle):
         self._true_pointing = (self.pan_rad, self.tilt_rad)
         self._pointing_id = 0  # which pointing a cast in flight belongs to
         self._pending = False
+        self._cast_id = 0  # the cast in flight: an answer to an older one is dropped
+        self._asked_s = -math.inf
         self._next_s = -math.inf
         self._events: list[Event] = []
         self._lock = threading.Lock()  # the world answers on an executor thread
         self.no_world = 0
         self.stale = 0  # answers for a beam the head has since left (dropped)
+        self.lost_casts = 0  # casts the world never answered within LOST_CAST_PERIODS periods
 
     def counters(self) -> dict[str, int]:
-        return {"world_unavailable": self.no_world, "stale_beam": self.stale}
+        return {"world_unavailable": self.no_world, "stale_beam": self.stale, "lost_casts": self.lost_casts}
 
     def point(self, pan_rad: float, tilt_rad: float) -> None:
         """The pan-tilt goes to (pan, tilt) and lands within its encoders' sigma of it."""
@@ -103,19 +108,32 @@ class SimRangefinder(NoOpLifecycle):
             self._events.clear()  # a reading along the old beam is not a reading of the new one
 
     def poll(self, now_s: float) -> list[Event]:
+        if self._pending and now_s - self._asked_s > LOST_CAST_PERIODS * self.period_s:
+            # a request (or its answer) lost on the way: ask again, or the unit would fall silent
+            # for good (a real SF11 streams on; one lost line is one reading less)
+            with self._lock:
+                self._pending = False
+            self.lost_casts += 1
         if not self._pending and now_s >= self._next_s:
             self._next_s = max(self._next_s + self.period_s, now_s)
             with self._lock:
                 (pan, tilt), pointing_id = self._true_pointing, self._pointing_id
+                self._cast_id += 1
+                cast_id = self._cast_id
             o, d = self.head.rangefinder_origin(pan, tilt), self.head.rangefinder_direction(pan, tilt)
-            self._pending = self.cast(o, d, lambda r: self._deliver(r, pointing_id))
+            self._asked_s = now_s
+            self._pending = self.cast(o, d, lambda r: self._deliver(r, pointing_id, cast_id))
             if not self._pending:
                 self.no_world += 1
         with self._lock:
             out, self._events = self._events, []
         return out
 
-    def _deliver(self, true_range_m: float | None, pointing_id: int) -> None:
+    def _deliver(self, true_range_m: float | None, pointing_id: int, cast_id: int = 0) -> None:
+        with self._lock:
+            if cast_id and cast_id != self._cast_id:  # given up on: its successor is in flight
+                self.stale += 1
+                return
         ev = self._reading(true_range_m)
         with self._lock:
             self._pending = False
