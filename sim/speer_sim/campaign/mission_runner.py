@@ -311,8 +311,9 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
         cpu = procs.cpu()  # what each process cost, before the stop's safing and teardown
         t_stop = time.monotonic()
         procs.stop()
-        print(f"[sim] {time.monotonic() - wall0:6.1f} s  the graph stopped in {time.monotonic() - t_stop:.1f} s",
-              file=progress, flush=True)
+        each = ", ".join(f"{n} {'killed' if t == float('inf') else f'{t:g} s'}" for n, t in procs.stop_s.items())
+        print(f"[sim] {time.monotonic() - wall0:6.1f} s  the graph stopped in {time.monotonic() - t_stop:.1f} s "
+              f"({each})", file=progress, flush=True)
         if opts.relay is not None:
             opts.relay.close()
         ex.shutdown(timeout_sec=2.0)

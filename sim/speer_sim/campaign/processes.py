@@ -3,6 +3,7 @@ their logs, and a stop that leaves none running."""
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import subprocess
@@ -37,6 +38,7 @@ class Processes:
         self.argv: dict[str, list[str]] = {}
         self._logs: list[Any] = []
         self._started: dict[str, float] = {}
+        self.stop_s: dict[str, float] = {}  # stop(): how long each took to exit (inf: killed)
 
     def start(self, name: str, argv: list[str]) -> None:
         mode = "ab" if name in self.argv else "wb"  # a restart appends to this run's log of the process
@@ -102,17 +104,27 @@ class Processes:
             return ""
         return " | ".join(lines[-n:])
 
-    def stop(self, timeout_s: float = 10.0) -> None:
-        for p in self.procs.values():
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGINT)
-        deadline = time.monotonic() + timeout_s
-        for p in self.procs.values():
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=5.0)
+    def stop(self, timeout_s: float = 10.0, last: tuple[str, ...] = ("sim_world",)) -> None:
+        """SIGINT to every process, those named in `last` (the world) once the others have gone:
+        time keeps running while the launcher and the bot safe and stop, as it does on the real
+        system (a node waiting out a sim-time bound under a stopped /clock waits for ever); each
+        group gets timeout_s, then SIGKILL."""
+        first = [n for n in self.procs if n not in last]
+        for group in (first, [n for n in self.procs if n in last]):
+            t0 = time.monotonic()
+            for n in group:
+                if self.procs[n].poll() is None:
+                    os.killpg(self.procs[n].pid, signal.SIGINT)
+            deadline = t0 + timeout_s
+            for n in group:
+                p = self.procs[n]
+                try:
+                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
+                    self.stop_s[n] = round(time.monotonic() - t0, 1)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait(timeout=5.0)
+                    self.stop_s[n] = math.inf  # killed
         for log in self._logs:
             log.close()
 
