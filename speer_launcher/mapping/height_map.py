@@ -31,7 +31,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
 
 from speer_common.plan import InputError
 
@@ -308,6 +307,8 @@ class HeightMap:
             spread2 = np.bincount(cell, w * (z - mean[cell]) ** 2, minlength=ncell) / sw  # weighted, population
             var_pts = 1.0 / sw
             dof = np.maximum(n - 1.0, 1.0)
+            from scipy import stats  # here, not at the top: ~0.5 s of CPU every site_selector start paid
+
             t = stats.t.ppf(_ONE_SIGMA_P, dof)
             var_spread = np.where(n >= 2, t * t * spread2 / dof, 0.0)
             var_corr = np.bincount(cell, vc, minlength=ncell) / np.maximum(n, 1.0)
