@@ -56,7 +56,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-import ambiance
 import numpy as np
 from numpy.typing import NDArray
 
@@ -154,6 +153,8 @@ class Atmosphere:
 
     def _temperature_k(self, elevation_m: FloatArray) -> FloatArray:
         if self.kind == "isa":
+            import ambiance  # on first use: it imports scipy.optimize (~0.6 s), which a vacuum never needs
+
             t = np.asarray(ambiance.Atmosphere(elevation_m).temperature, dtype=float)
             t_site = float(ambiance.Atmosphere(self.site_elevation_m).temperature[0])
         else:
@@ -174,6 +175,8 @@ class Atmosphere:
                              f"{self.kind} model's range {lo:g}..{hi:g} m")
         t = self._temperature_k(elev)
         if self.kind == "isa":
+            import ambiance
+
             c = ambiance.CONST
             p = np.asarray(ambiance.Atmosphere(elev).pressure, dtype=float)
             rho = p / (c.R * t)
