@@ -28,7 +28,10 @@ from speer_launcher.drivers.sf11.parser import (
     Reading,
 )
 
-LOST_CAST_PERIODS = 20  # a cast unanswered this many reading periods (1 s at 20 Hz) is asked again
+# a cast unanswered this many reading periods (5 s at 20 Hz) is taken as lost and asked again. Not
+# sooner: a world that is only slow (its first casts, a loaded machine at 2x) answers late, and
+# asking again each second flooded its service (thousands of casts queued, every answer stale)
+LOST_CAST_PERIODS = 100
 
 SIM_SPECS = (
     ParamSpec("ray_cast_service", "/sim/ray_cast", "sim: the world's speer_msgs/RayCast service", read_only=True),
