@@ -303,6 +303,16 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                 print(f"[sim] map from bot {bot_index + 1}'s {n} frames: {result_dict['map_update']['message']}",
                       file=progress, flush=True)
             results.append((result_dict, truth.snapshot()))
+        if any((rd.get("record") or {}).get("released") for rd, _ in results) and "launcher" in procs.procs:
+            # the nut back at zero while the graph still spins, as the operator does after a flight:
+            # the preload node's own back-off at its shutdown steps the sim Tic on sim time, which
+            # stops with its executor, so it waited out its 10 s bound and the launcher was killed
+            try:
+                res = call_service(node, ex, Trigger, "/launcher/preload/detension", Trigger.Request(), 60.0)
+                print(f"[sim] {time.monotonic() - wall0:6.1f} s  detension after the flight: {res.message}",
+                      file=progress, flush=True)
+            except MissionError as exc:
+                print(f"[sim] detension after the flight not done: {exc}", file=progress, flush=True)
     finally:
         topic_rec.stop()
         recorder.close()
