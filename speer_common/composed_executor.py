@@ -35,6 +35,29 @@ EXECUTORS = ("events", "threads")
 SPIN_ONCE_S = 0.1  # the longest the spin loop stays in C++ with no event (parked coroutines, signals)
 
 
+def run_in_thread(node: Any, fn: Callable[..., Any], *args: Any, name: str = "") -> Any:
+    """fn(*args) on a thread of its own; returns an rclpy Future of its result (or its exception)
+    for a coroutine callback of `node` to await, and wakes the node's executor when it is done.
+    Why: on the one EventsExecutor thread a long computation in a callback (the site ranking, the
+    sequencer's whole mission) holds every node's timers (the Tic's 1 s command timeout, the 50 Hz
+    spin loop); on a thread of its own it shares the GIL with them in 5 ms turns instead."""
+    from rclpy.task import Future
+
+    done: Future = Future()
+    executor = node.executor
+
+    def work() -> None:
+        try:
+            done.set_result(fn(*args))
+        except Exception as exc:  # noqa: BLE001 - handed to the awaiting coroutine, raised there
+            done.set_exception(exc)
+        if executor is not None:
+            executor.wake()  # a Python executor looks at its tasks only when woken
+
+    threading.Thread(target=work, name=name or f"{node.get_name()}_work", daemon=True).start()
+    return done
+
+
 class CoroutineLot:
     """Coroutines stepped by the spin loop (step_all), each until it returns; on_done gets what it
     returned. One that raises stops the spin: the same as an exception in any callback."""

@@ -871,21 +871,9 @@ class SequencerNode(Node):
         """The action's callback: execute() on the mission thread, awaited here. Why a thread: the
         mission waits (step timeouts, the bot's flight) for replies that other callbacks deliver,
         and a single-threaded executor would deliver none while a callback of its own blocks."""
-        from rclpy.task import Future
+        from speer_common.composed_executor import run_in_thread
 
-        done: Future = Future()
-        executor = self.executor
-
-        def mission() -> None:
-            try:
-                done.set_result(self.execute(goal_handle))
-            except BaseException as exc:  # noqa: BLE001 - handed to the awaiting callback, raised there
-                done.set_exception(exc)
-            if executor is not None:
-                executor.wake()  # a Python executor polls its tasks only when woken
-
-        threading.Thread(target=mission, name="mission", daemon=True).start()
-        return await done
+        return await run_in_thread(self, self.execute, goal_handle, name="mission")
 
     def execute(self, goal_handle: Any) -> Any:
         from speer_msgs.action import LaunchBot

@@ -50,6 +50,7 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from speer_common.composed_executor import run_in_thread
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
 from speer_common.node_main import run_node
@@ -364,8 +365,13 @@ class SiteSelectorNode(Node):
         try:
             # the image is taken at the heading now; the prior is in the map frame: the head is put
             # where the turn took it in the map frame, the candidates come back into the frame now
-            sel = select(self.image, self.intrinsics, head_turned(self.head, heading), self.prior, cfg, exclude_map,
-                         self.reachable if self.params["check_reachable"] else None, hint_m=hint_map)
+            # on a thread of its own: the ranking takes ~0.3 s here (seconds on a Pi), and the other
+            # nodes' timers must not wait for it when they share one executor thread
+            image, k, head, prior = self.image, self.intrinsics, head_turned(self.head, heading), self.prior
+            reach = self.reachable if self.params["check_reachable"] else None
+            sel = await run_in_thread(
+                self, lambda: select(image, k, head, prior, cfg, exclude_map, reach, hint_m=hint_map),
+                name="site_ranking")
         except InputError as exc:
             return self._fail(response, f"bad input: {exc}")
         for c in sel.sites:
