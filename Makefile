@@ -3,9 +3,10 @@ PYTHON ?= python3
 RUN := tools/run.sh
 PYTEST_ARGS ?=
 # the motor a calibrated lot: at the public figures' scatter (test_pit_40m) a D12 lands 2 bots in 3;
-# the bot's rate stream allowed 3 s (its process shares this machine's cores: README, open problem)
+# the bot's rate stream allowed 3 s (its process shares this machine's cores: README, open problem);
+# the world at 2x real time (every node on sim time: the same mission in about half the wall time)
 SIM_ARGS ?= --scenario test_pit_40m_calibrated_lot --param trajectory_solver.motor_lot_file=motor_lot_calibrated_target.yaml \
-	--param spin.gyro_timeout_s=3.0
+	--param spin.gyro_timeout_s=3.0 --time-scale 2
 
 .PHONY: setup test sim bench lint clean distclean help
 
