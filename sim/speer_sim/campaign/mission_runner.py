@@ -303,6 +303,16 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                 print(f"[sim] map from bot {bot_index + 1}'s {n} frames: {result_dict['map_update']['message']}",
                       file=progress, flush=True)
             results.append((result_dict, truth.snapshot()))
+        if any((rd.get("record") or {}).get("released") for rd, _ in results) and "launcher" in procs.procs:
+            # the nut back at zero while the graph still spins, as the operator does after a flight:
+            # the preload node's own back-off at its shutdown steps the sim Tic on sim time, which
+            # stops with its executor, so it waited out its 10 s bound and the launcher was killed
+            try:
+                res = call_service(node, ex, Trigger, "/launcher/preload/detension", Trigger.Request(), 60.0)
+                print(f"[sim] {time.monotonic() - wall0:6.1f} s  detension after the flight: {res.message}",
+                      file=progress, flush=True)
+            except MissionError as exc:
+                print(f"[sim] detension after the flight not done: {exc}", file=progress, flush=True)
     finally:
         topic_rec.stop()
         recorder.close()
@@ -311,8 +321,9 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
         cpu = procs.cpu()  # what each process cost, before the stop's safing and teardown
         t_stop = time.monotonic()
         procs.stop()
-        print(f"[sim] {time.monotonic() - wall0:6.1f} s  the graph stopped in {time.monotonic() - t_stop:.1f} s",
-              file=progress, flush=True)
+        each = ", ".join(f"{n} {'killed' if t == float('inf') else f'{t:g} s'}" for n, t in procs.stop_s.items())
+        print(f"[sim] {time.monotonic() - wall0:6.1f} s  the graph stopped in {time.monotonic() - t_stop:.1f} s "
+              f"({each})", file=progress, flush=True)
         if opts.relay is not None:
             opts.relay.close()
         ex.shutdown(timeout_sec=2.0)
