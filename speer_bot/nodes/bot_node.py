@@ -42,7 +42,8 @@ Interface
   speer_sim's sim, which declares its own `scenario` and `seed`), odr_hz (LSM6DSOX code, Hz),
   poll_hz (Hz, core steps: rw), coast_poll_hz (Hz: from the launch pulse to ignition, so the
   ignition waits at most one read; 1 kHz), telemetry_hz, imu_telemetry_hz, gyro_stream_hz, camera_hz (Hz, rw),
-  flight_camera_hz (Hz, from the launch to the landing; 0: camera_hz), modem_poll_s (s, rw), health_poll_s (s),
+  flight_camera_hz (Hz, from the launch to the landing; 0: camera_hz), camera_look nadir|none (in flight each
+  frame waits, within a frame period, for the spin phase nearest the look), modem_poll_s (s, rw), health_poll_s (s),
   link_key_file, bot_id, allow_test_key (the committed test key is refused with any real backend unless true),
   link_bind_port, link_ground_host, link_ground_port,
   store_dir (persistent: packets, files, link counters; provisioned with `speer provision-bot`),
