@@ -708,6 +708,7 @@ class BotNode(Node):
             self._start_capture()
             return
         self._look_pending = True
+        self.health.count("camera_frames_phased")
         self.timer_look.timer_period_ns = max(1, round(delay * 1e9))
         self.timer_look.reset()
 
@@ -726,7 +727,6 @@ class BotNode(Node):
             return None
         if self.loop.quiet(self.core.last_t + phase.delay_s):  # it would open within the ignition's quiet
             return None
-        self.health.count("camera_frames_phased")
         return phase.delay_s
 
     def _on_look(self) -> None:

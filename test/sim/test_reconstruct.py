@@ -62,7 +62,7 @@ def test_a_spinning_bots_flight_is_recovered_to_the_touchdown() -> None:
     p, v = _truth(start, tau, att[k])
     assert np.allclose(fl.accel_offset_mps2, OFFSET, atol=1e-9)
     assert np.linalg.norm(fl.position_m[j] - p) < 0.01 and np.linalg.norm(fl.velocity_mps[j] - v) < 0.005
-    sig_p, sig_v = rc.touchdown_sigma(start, t, a, g, fl)
+    sig_p, sig_v = rc.touchdown_sigma(start, fl)
     # the exit speed's 0.02 m/s alone moves the touchdown 0.02 * tau along the launch direction
     assert sig_p[0] >= 0.02 * tau * math.cos(THETA) * 0.99 and 0 < sig_v < 0.1
 
@@ -84,9 +84,9 @@ def test_in_air_nothing_is_removed_and_the_offset_is_a_stated_sigma() -> None:
     start, t, a, g, _att = _flight(np.array([0.0, 0.0, 25.0]), vacuum=False)
     fl = rc.reconstruct(start, t, a, g)
     assert np.all(fl.accel_offset_mps2 == 0.0) and any("not removed" in n for n in fl.notes)
-    sig_air, _ = rc.touchdown_sigma(start, t, a, g, fl)
+    sig_air, _ = rc.touchdown_sigma(start, fl)
     start_vac = rc.Start(**{**start.__dict__, "vacuum": True})
-    sig_vac, _ = rc.touchdown_sigma(start_vac, t, a, g, fl)
+    sig_vac, _ = rc.touchdown_sigma(start_vac, fl)
     # the offset along the spin axis does not average out over a spin: 1/2 sigma T^2 of it stays
     assert np.all(sig_air >= sig_vac)
     assert np.linalg.norm(sig_air) > 0.9 * 0.5 * rc.ZERO_G_OFFSET_MPS2 * T_TD**2
@@ -116,4 +116,4 @@ def test_a_recording_that_ends_in_flight_has_no_touchdown() -> None:
     keep = t < start.exit_t_s + 6.0
     fl = rc.reconstruct(start, t[keep], a[keep], g[keep])
     assert fl.touchdown_index is None and any("no touchdown" in n for n in fl.notes)
-    assert np.all(np.isnan(rc.touchdown_sigma(start, t[keep], a[keep], g[keep], fl)[0]))
+    assert np.all(np.isnan(rc.touchdown_sigma(start, fl)[0]))

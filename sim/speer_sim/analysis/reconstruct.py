@@ -38,11 +38,12 @@ from numpy.typing import NDArray
 from scipy.integrate import cumulative_trapezoid
 from scipy.spatial.transform import Rotation
 
+from speer_bot.flight.attitude import LOADING_SIGMA_RAD  # the loader's placement, as the bot's estimate takes it
+
 FloatArray = NDArray[np.float64]
 
 CONTACT_G = 0.5
 CONTACT_SAMPLES = 3
-LOADING_SIGMA_RAD = math.radians(0.5)  # the loader's placement (speer_bot/flight/attitude.py: an assumption)
 ZERO_G_OFFSET_MPS2 = 0.020 * 9.80665  # LSM6DSOX zero-g level offset, typ. (datasheet)
 SPRING_SCATTER_REL = 0.03  # the exit speed's sigma when the launcher measured none (spring efficiency spread)
 COAST_MARGIN_S = 0.05  # the coast's mean starts this long after the exit and ends this long before the fire
@@ -76,6 +77,7 @@ class Flight:
     velocity_mps: FloatArray  # (N, 3)
     touchdown_index: int | None
     accel_offset_mps2: FloatArray  # removed (body frame)
+    samples: tuple[FloatArray, FloatArray, FloatArray]  # the (t, a, g) integrated: the exit to the touchdown
     notes: list[str] = field(default_factory=list)
 
 
@@ -154,7 +156,7 @@ def reconstruct(start: Start, t: Any, a: Any, g: Any) -> Flight:
     pos, vel = _integrate(start, t, a, g, q0, start.exit_speed_mps, offset)
     if td is None:
         notes.append("no touchdown impact in the samples: the reconstruction ends at the last sample")
-    return Flight(t - start.exit_t_s, pos, vel, td, offset, notes)
+    return Flight(t - start.exit_t_s, pos, vel, td, offset, (t, a, g), notes)
 
 
 def _quat(wxyz: tuple[float, float, float, float]) -> Rotation:
@@ -162,15 +164,12 @@ def _quat(wxyz: tuple[float, float, float, float]) -> Rotation:
     return Rotation.from_quat([x, y, z, w])
 
 
-def touchdown_sigma(start: Start, t: Any, a: Any, g: Any, flight: Flight) -> tuple[FloatArray, float]:
+def touchdown_sigma(start: Start, flight: Flight) -> tuple[FloatArray, float]:
     """(1 sigma of the touchdown position per launch-frame axis (3,), of the touchdown speed) by
-    finite differences in each independent input (module docstring)."""
+    finite differences in each independent input (module docstring), on the samples it flew."""
     if flight.touchdown_index is None:
         return np.full(3, math.nan), math.nan
-    t = np.asarray(t, dtype=float)
-    k0 = int(np.searchsorted(t, start.exit_t_s))
-    k1 = k0 + flight.touchdown_index + 1
-    ts, a_s, g_s = t[k0:k1], np.asarray(a, dtype=float)[k0:k1], np.asarray(g, dtype=float)[k0:k1]
+    ts, a_s, g_s = flight.samples
     j = flight.touchdown_index
     p_ref, v_ref = flight.position_m[j], float(np.linalg.norm(flight.velocity_mps[j]))
     q0 = _quat(start.loading_attitude_wxyz)

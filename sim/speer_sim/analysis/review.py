@@ -210,10 +210,10 @@ def _truth(r: Review, truth: Any) -> None:
         "ignition_error_ms": (onset - commanded) * 1e3 if truth.ignited and commanded is not None else None,
     }
     if truth.landed:
-        # the launch frame turns with the rover about the same origin: launch = Rz(-azimuth) terrain
-        c, s = math.cos(truth.launch_azimuth_rad), math.sin(truth.launch_azimuth_rad)
+        from speer_sim.campaign.truth import terrain_to_launch
+
         x, y, z = _vec(truth.touchdown_position_m)
-        p = [c * x + s * y, -s * x + c * y, z]
+        p = [*terrain_to_launch(x, y, truth.launch_azimuth_rad), z]
         r.truth["touchdown_position_launch_m"] = p
         if r.plan:
             site = r.plan["site_launch_frame_m"]
@@ -355,7 +355,7 @@ def _reconstruct(r: Review, flown: Flown | None) -> None:
         r.reconstruction = out
         return
     p, v = flight.position_m[j], flight.velocity_mps[j]
-    sig_p, sig_v = rc.touchdown_sigma(start, flown.t, flown.a, flown.g, flight)
+    sig_p, sig_v = rc.touchdown_sigma(start, flight)
     site = np.array(r.plan["site_launch_frame_m"])
     err = p[:2] - site[:2]
     out.update(touchdown=True, touchdown_time_s=float(flight.t_s[j]) + shift,
@@ -428,8 +428,7 @@ def _findings(r: Review, rec: Recording, bot_log: dict[str, Any] | None) -> None
                          f"(limit {LATE_IGNITION_MS:g} ms)"))
     td = r.truth.get("touchdown_speed_mps")
     if td is not None:
-        f.append(Finding("error" if td > 2.0 else "warn" if td > 1.0 else "ok", "touchdown",
-                         f"touchdown {td:.2f} m/s (landed <= 2, soft < 1)"))
+        f.append(Finding(_touchdown_level(td), "touchdown", f"touchdown {td:.2f} m/s (landed <= 2, soft < 1)"))
     elif r.truth and not r.truth.get("landed"):
         f.append(Finding("error", "touchdown", "the bot never touched down in the recording"))
     raw = rec.get("/bot/imu_raw")
@@ -463,7 +462,7 @@ def _findings(r: Review, rec: Recording, bot_log: dict[str, Any] | None) -> None
         v, sv = rc["touchdown_speed_mps"], rc["touchdown_speed_sigma_mps"]
         text = (f"the IMU says touchdown {v:.2f} +- {sv:.2f} m/s, {rc['site_error_m']:.2f} +- "
                 f"{rc['site_error_sigma_m']:.2f} m from the plan's target")
-        level = "error" if v > 2.0 else "warn" if v > 1.0 else "ok"
+        level = _touchdown_level(v)
         if "position_error_vs_truth_m" in rc:
             sig = float(np.linalg.norm(rc["touchdown_position_sigma_m"]))
             off = rc["position_error_vs_truth_m"] > 3 * sig or abs(rc["speed_error_vs_truth_mps"]) > 3 * sv
@@ -478,6 +477,11 @@ def _findings(r: Review, rec: Recording, bot_log: dict[str, Any] | None) -> None
     errors = sorted({s.name for _x, m in rec.get("/diagnostics") for s in m.status if s.level == 2})
     if errors:
         f.append(Finding("warn", "diagnostics", f"ERROR on /diagnostics from {', '.join(errors[:8])}"))
+
+
+def _touchdown_level(speed_mps: float) -> str:
+    """A touchdown graded as the mission report counts it: landed <= 2 m/s, soft < 1 m/s."""
+    return "error" if speed_mps > 2.0 else "warn" if speed_mps > 1.0 else "ok"
 
 
 def load_bot_imu(directory: str | Path | None) -> Any:

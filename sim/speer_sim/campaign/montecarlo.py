@@ -35,7 +35,7 @@ from speer_sim.campaign.bot_flight import fly_cores
 from speer_sim.dynamics.flight import FlightConfig, FlightResult, fly
 from speer_sim.dynamics.motor_draw import DrawnCurves, MotorDraws
 from speer_sim.dynamics.rigid_body import BodyState, quat_exp, quat_mul, quat_rotate
-from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
+from speer_sim.dynamics.spin_transfer import body_rates, elevation_turn, launch_to_terrain
 from speer_sim.dynamics.spring_launch import LaunchResult, launch, loss_scale_for
 from speer_sim.sensors.imu_model import G0
 from speer_sim.sensors.raycast import cast
@@ -421,9 +421,7 @@ def fly_plans(
     q_az = np.broadcast_to(launch_to_terrain(az), (m, 4))
     dirn = np.stack([np.cos(theta) * math.cos(az), np.cos(theta) * math.sin(az), np.sin(theta)], axis=-1)
     # the bot is held in the tube: the tube's elevation error turns it too (about the launch frame's y)
-    err = d.launch_angle_err_rad[idx]
-    turn = np.stack([np.cos(0.5 * err), np.zeros(m), -np.sin(0.5 * err), np.zeros(m)], axis=-1)
-    q0 = quat_mul(q_az, quat_mul(turn, plan_loading_attitudes(ps)))
+    q0 = quat_mul(q_az, quat_mul(elevation_turn(d.launch_angle_err_rad[idx]), plan_loading_attitudes(ps)))
     w_b = body_rates(w[:, 0], w[:, 1], d.slip0[idx], d.slip1[idx], tr.bot.radius_m, lt.wheel_radius_m)
     # loading roll error about the thrust axis; then the latch opens dt off the command while the
     # wheels keep spinning the bot, so it leaves the tube advanced by w dt. Its ignition clock starts

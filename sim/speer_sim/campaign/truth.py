@@ -25,6 +25,13 @@ def stamp_s(stamp: Any) -> float:
     return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
 
 
+def terrain_to_launch(x: float, y: float, azimuth_rad: float) -> tuple[float, float]:
+    """A terrain-frame (x, y) in the launch frame at the rover's heading azimuth_rad: the launch frame
+    turns with the rover about the same origin (terrain = Rz(azimuth) launch)."""
+    c, s = math.cos(azimuth_rad), math.sin(azimuth_rad)
+    return c * x + s * y, -s * x + c * y
+
+
 class TruthCollector:
     """The world's truth over ROS: trajectory samples, launch truth, touchdown (first floor contact)."""
 
@@ -94,9 +101,7 @@ class TruthCollector:
 
     def to_launch_frame(self, x: float, y: float) -> tuple[float, float]:
         """A terrain-frame (x, y) in the launch frame of this launch (the plan's and the site's frame)."""
-        az = self.azimuth_rad
-        c, s = math.cos(az), math.sin(az)
-        return c * x + s * y, -s * x + c * y
+        return terrain_to_launch(x, y, self.azimuth_rad)
 
     def on_launch(self, msg: Any) -> None:
         self.launch = msg_to_dict(msg)

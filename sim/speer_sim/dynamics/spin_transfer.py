@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 # speer_common/loading.py: the world takes it as given and integrates what the wheels really do
 from speer_common.loading import loading_attitude, thrust_direction_at_ignition
 
-__all__ = ["body_rates", "launch_to_terrain", "loading_attitude", "thrust_direction_at_ignition"]
+__all__ = ["body_rates", "elevation_turn", "launch_to_terrain", "loading_attitude", "thrust_direction_at_ignition"]
 
 FloatArray = NDArray[np.float64]
 
@@ -43,6 +43,14 @@ def launch_to_terrain(azimuth_rad: float) -> FloatArray:
     """Quaternion (4,) of Rz(azimuth): launch-frame vectors and attitudes into the terrain frame
     (q_terrain = launch_to_terrain(az) * q_launch)."""
     return np.array([math.cos(0.5 * azimuth_rad), 0.0, 0.0, math.sin(0.5 * azimuth_rad)])
+
+
+def elevation_turn(rad: FloatArray | float) -> FloatArray:
+    """Quaternions (..., 4) raising a launch-frame direction by rad (x toward z: -rad about y): the tube
+    off its commanded elevation, and the bot held in it (q_true = elevation_turn(err) * q_launch)."""
+    r = np.asarray(rad, dtype=float)
+    zero = np.zeros_like(r)
+    return np.stack([np.cos(0.5 * r), zero, -np.sin(0.5 * r), zero], axis=-1)
 
 
 def body_rates(

@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 from speer_sim.dynamics.flight import FlightStepper
 from speer_sim.dynamics.motor_draw import DrawnCurves, MotorDraws
 from speer_sim.dynamics.rigid_body import BodyState, quat_conj, quat_exp, quat_mul, quat_rotate
-from speer_sim.dynamics.spin_transfer import body_rates, launch_to_terrain
+from speer_sim.dynamics.spin_transfer import body_rates, elevation_turn, launch_to_terrain
 from speer_sim.dynamics.spring_launch import launch, loss_scale_for
 from speer_sim.sensors.imu_model import ImuTruth
 from speer_sim.sensors.raycast import cast_one
@@ -81,11 +81,6 @@ class EventPolicy:
     # sim's pipeline instead of the bot's. The coast is replayed from a snapshot (gravity only);
     # IMU samples already sent after the stamp stay as sent (at most this long without the burn).
     max_ignition_replay_s: float = 0.0
-
-
-def _elevation_turn(rad: float) -> FloatArray:
-    """The rotation (w, x, y, z) raising a launch-frame direction by rad (x toward z: -rad about y)."""
-    return np.array([math.cos(0.5 * rad), 0.0, -math.sin(0.5 * rad), 0.0])
 
 
 def _finite(event: str, values: FloatArray | tuple[float, ...]) -> None:
@@ -433,7 +428,7 @@ class SimWorld:
             th,
             v0 * np.array([math.cos(th), 0.0, math.sin(th)]),
             w_b.copy(),
-            quat_mul(_elevation_turn(self.elevation_error_rad)[None, :], self.q_load[None, :])[0],  # with the tube
+            self._q_load_launch(),
             float(st.efficiency[0]),
             float(self.azimuth_rad),
             motor_impulse_ns=self.motor.total_impulse_ns,
@@ -561,11 +556,14 @@ class SimWorld:
         r_bot, r_wheel = self.truth.bot.radius_m, self.lp.wheel_radius_m
         return body_rates(self.wheels[0], self.wheels[1], self._slips[0], self._slips[1], r_bot, r_wheel)[0]
 
-    def _q_load_terrain(self) -> FloatArray:
+    def _q_load_launch(self) -> FloatArray:
         """The loading attitude (a launch-frame command, given relative to the tube at its commanded
-        elevation) in the terrain frame, turned with the tube by its elevation error."""
-        q = quat_mul(_elevation_turn(self.elevation_error_rad)[None, :], self.q_load[None, :])
-        return quat_mul(launch_to_terrain(self.azimuth_rad)[None, :], q)[0]
+        elevation) turned with the tube by its elevation error: the bot's true attitude in the tube."""
+        return quat_mul(elevation_turn(self.elevation_error_rad)[None, :], self.q_load[None, :])[0]
+
+    def _q_load_terrain(self) -> FloatArray:
+        """The loading attitude in the terrain frame (_q_load_launch at the rover's azimuth)."""
+        return quat_mul(launch_to_terrain(self.azimuth_rad)[None, :], self._q_load_launch()[None, :])[0]
 
     def _tilt(self, err_rad: float) -> None:
         """The tube's elevation error becomes err_rad: a bot in the wheels turns with the tube (its
@@ -575,7 +573,7 @@ class SimWorld:
         if d == 0.0 or self.latch_t is not None:
             return
         l2t = launch_to_terrain(self.azimuth_rad)
-        turn = quat_mul(quat_mul(l2t[None, :], _elevation_turn(d)[None, :]), quat_conj(l2t[None, :]))
+        turn = quat_mul(quat_mul(l2t[None, :], elevation_turn(d)[None, :]), quat_conj(l2t[None, :]))
         self._spin_ref = (self.t_s, quat_mul(turn, self._loaded_attitude(self.t_s))[0])
 
     def _loaded_attitude(self, t: FloatArray | float) -> FloatArray:
