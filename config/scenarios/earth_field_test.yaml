@@ -37,7 +37,10 @@ terrain:
   roof_thickness_m: 4.0
   seed: 25
   boulders: {count: 20, radius_min_m: 0.2, radius_max_m: 0.8, clear_radius_m: 3.0}
-sun: {azimuth_deg: 160.0, elevation_deg: 70.0}  # a June late morning at 35 N (noon elevation 78 deg): at 40 deg the 25 m walls shade the floor
+sun: {azimuth_deg: 20.0, elevation_deg: 70.0}  # June late morning at 35 N: the sun SE at 70 deg, the rover on the pit's NW rim
+# launching toward it (azimuth from the launch direction): the near wall's shadow falls behind the lip and the
+# floor a budgeted E16 plan reaches (x <= ~11 m) is lit; launched away from the sun the 25 m near wall shades the
+# floor out to ~10 m (25 / tan 70 deg) and every lit site is beyond the spring's reach with the stop margin
 noise:             # 1 sigma; the hardware floors unless raised (see test_pit_40m.yaml)
   spring_efficiency_rel: 0.03
   range_m: 0.1

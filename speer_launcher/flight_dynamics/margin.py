@@ -231,17 +231,32 @@ def solve_with_margin(
     robust: bool = False,
     air: Air | None = None,
 ) -> LaunchSolution:
-    """solve() twice: once for the descent the margin depends on, then with the margin (a finite-burn
-    plan; other models, and refusals, come back from the first solve unchanged). robust: the stop
-    height robust_stop picks, and the plan says what it expects (extras predicted_landed_fraction,
-    predicted_soft_fraction, predicted_touchdown_p95_mps)."""
+    """The plan with the error budget's stop margin, as the solver node and the site selector's
+    screen both ask it: solve() once for the descent the margin depends on, then again with the
+    margin at that plan's angle (the same axis, the burn ending higher). Where the margin makes that
+    angle infeasible and the angle was the solver's to choose (angle_rad None), the margined plan
+    is searched at every angle once more (a lower angle can afford the higher stop). Other models,
+    refusals and a margin under the configured stop height come back from the first solve.
+    robust: the stop height robust_stop picks, and the plan says what it expects (extras
+    predicted_landed_fraction, predicted_soft_fraction, predicted_touchdown_p95_mps)."""
     cfg = config if config is not None else SolverConfig()
-    first = solve(site, geometry, motor, gravity_mps2=gravity_mps2, angle_rad=angle_rad, bot=bot, launcher=launcher,
-                  config=cfg, air=air)
-    if cfg.model != "finite" or not math.isfinite(first.ignition_time_s):
+
+    def fly(c: SolverConfig, angle: float | None) -> LaunchSolution:
+        return solve(site, geometry, motor, gravity_mps2=gravity_mps2, angle_rad=angle, bot=bot, launcher=launcher,
+                     config=c, air=air)
+
+    first = fly(cfg, angle_rad)
+    if cfg.model != "finite" or not first.feasible:
         return first
-    sol = solve(site, geometry, motor, gravity_mps2=gravity_mps2, angle_rad=angle_rad, bot=bot, launcher=launcher,
-                config=config_with_margin(first, budget, cfg, robust=robust), air=air)
+    margined = config_with_margin(first, budget, cfg, robust=robust)
+    if margined.stop_height_m <= cfg.stop_height_m:
+        return first
+    sol = fly(margined, first.launch_angle_rad)
+    if not sol.feasible and angle_rad is None:
+        searched = fly(margined, None)
+        sol = searched if searched.feasible else sol
+    elif "angle_auto" in first.extras:  # the angle is still the one the auto angle chose
+        sol = replace(sol, extras={**sol.extras, "angle_auto": first.extras["angle_auto"]})
     extras = {**sol.extras, "stop_height_sigma_m": height_sigma_m(first, budget),
               "stop_height_confidence_sigma": budget.confidence_sigma}
     if robust and math.isfinite(sol.ignition_time_s):

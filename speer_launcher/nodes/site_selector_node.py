@@ -14,6 +14,12 @@ ROS interface (relative names; under /launcher):
   from the pit prior): a beam stopping short is "out of sight (measured)" and the next site is
   tried, as is one whose readings spread more than max_range_stddev_m ("unsteady range (measured)");
   the answered site has range_measured = true and its position from the measured range.
+  With solver_check (default), a measured site is then planned as a what-if by the trajectory
+  solver (`solve`, speer_msgs/SolveLaunch, commit false, the site turned into the launch plane):
+  the envelope screen above solves in vacuum without the error budget's stop margin, the solver
+  with its own air, motor lot and margin; one it refuses is "unplannable (solver)" and the next is
+  tried. A solver that is not up or does not answer in solver_timeout_s leaves the site unchecked
+  and the message says so.
   Response: success, message (the reasons with their candidate counts when nothing qualifies),
   site, reject_reasons/reject_counts.
 - out of sight (`site_source` auto, the default: the image's candidates fail as out of sight or
@@ -32,7 +38,8 @@ ROS interface (relative names; under /launcher):
 - `/diagnostics`: selections, failures by reason, last_error.
 Parameters: sensor_head_config, scenario (the pit prior and the solver's motor/gravity; empty: the
 lip_distance_m/far_wall_distance_m/pit_width_m/floor_depth_m parameters), check_reachable,
-measure_range, rangefinder_service, measure_samples, measure_timeout_s, max_range_stddev_m, footprint_radius_m,
+measure_range, rangefinder_service, solver_check, solver_service, solver_timeout_s, measure_samples,
+measure_timeout_s, max_range_stddev_m, footprint_radius_m,
 margin_m, wall_margin_m, exclusion_radius_m, hint_radius_m, shadow_level, edge_level,
 slope_tolerance, rough_level, grid_step_px, max_sites.
 Bad input (no image yet, black or saturated image, zero focal length, a site out of sight, no
@@ -41,6 +48,7 @@ acceptable site) is answered success=false with the reason; nothing is published
 
 from __future__ import annotations
 
+import copy
 import math
 from collections import Counter
 from typing import Any
@@ -57,7 +65,9 @@ from speer_common.node_main import run_node
 from speer_common.params import ParamSpec, declare
 from speer_common.plan import InputError, PitGeometry
 from speer_common.sensor_head import SensorHead, load_sensor_head
+from speer_common.service_call import call_with_timeout
 from speer_launcher.mapping.height_map import HeightMap
+from speer_launcher.mission.rules import in_plane_after_turn
 from speer_launcher.nodes.camera_node import image_msg
 from speer_launcher.sensing.camera_model import Intrinsics
 from speer_launcher.sensing.map_sites import MapSite, MapSiteConfig, select_from_map
@@ -80,6 +90,11 @@ SPECS = (
               read_only=True),
     ParamSpec("check_reachable", True, "ask the solver whether each ranked site can be planned"),
     ParamSpec("measure_range", True, "measure each ranked site with the rangefinder before answering"),
+    ParamSpec("solver_check", True, "ask the trajectory solver for a what-if plan of each measured camera site (its "
+              "own error budget, air and motor lot: the plan the mission will ask for) and pass over one it refuses"),
+    ParamSpec("solver_service", "solve", "speer_msgs/SolveLaunch service of the trajectory solver", read_only=True),
+    ParamSpec("solver_timeout_s", 30.0, "a what-if plan's timeout (an air plan's angle search takes seconds), s",
+              min_value=0.1, max_value=300.0),
     ParamSpec("rangefinder_service", "rangefinder/measure", "speer_msgs/MeasureRange service", read_only=True),
     ParamSpec("measure_samples", 10, "readings per site measurement", min_value=1, max_value=1000),
     ParamSpec("measure_timeout_s", 5.0, "measurement timeout, s", min_value=0.1, max_value=120.0),
@@ -127,6 +142,7 @@ SITE_SOURCES = ("auto", "camera", "map")
 
 _REASON_TEXT = "out of sight (measured)"
 _UNSTEADY_TEXT = "unsteady range (measured)"
+_UNPLANNABLE_TEXT = "unplannable (solver)"
 
 
 def sun_direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray | None:
@@ -234,6 +250,10 @@ class SiteSelectorNode(Node):
         # the service awaits the rangefinder: it sits in its own group so that the client's answers
         # and the image subscriptions (default group) keep being served meanwhile
         self.measure_client = self.create_client(MeasureRange, str(p["rangefinder_service"]))
+        from speer_msgs.srv import SolveLaunch
+
+        self._SolveLaunch = SolveLaunch
+        self.solve_client = self.create_client(SolveLaunch, str(p["solver_service"]))
         self.create_service(SelectSite, "~/select_site", self.on_select_site,
                             callback_group=MutuallyExclusiveCallbackGroup())
         from speer_msgs.srv import UpdateMap
@@ -379,6 +399,7 @@ class SiteSelectorNode(Node):
         counts = Counter(sel.reject_counts)
         chosen: Candidate | None = None
         measured: Any = None
+        unchecked = ""  # why the solver could not be asked about the chosen site
         if sel.ok and self.params["measure_range"]:
             for c in sel.sites:
                 res, why = await self._measure(c)
@@ -387,14 +408,18 @@ class SiteSelectorNode(Node):
                     break
                 steady = res.stddev_m <= float(self.params["max_range_stddev_m"])
                 if res.success and steady:
-                    chosen, measured = c, res
-                    break
-                text = _REASON_TEXT if not res.success else _UNSTEADY_TEXT
+                    planned, why = await self._solver_plans(self._site_msg(c, res, numbered=False))
+                    if planned is not False:
+                        chosen, measured = c, res
+                        unchecked = why
+                        break
+                text = (_REASON_TEXT if not res.success else _UNSTEADY_TEXT if not steady else _UNPLANNABLE_TEXT)
                 counts[text] += 1
                 sel.grid_reason = [text if (u, v) == (c.u, c.v) else r
                                    for (u, v), r in zip(sel.grid_uv, sel.grid_reason, strict=True)]
                 self.get_logger().info(f"site at pixel ({c.u:.0f}, {c.v:.0f}): " + (
-                    res.message if not res.success else f"range stddev {res.stddev_m:.3f} m"))
+                    res.message if not res.success else f"range stddev {res.stddev_m:.3f} m" if not steady
+                    else f"the solver refuses it: {why}"))
             else:
                 sel.reason = "no acceptable site: every ranked site failed its measurement (" + ", ".join(
                     f"{k} {v}" for k, v in counts.most_common()) + ")"
@@ -414,7 +439,8 @@ class SiteSelectorNode(Node):
         self.sites[site.site_id] = to_map(np.array([site.position.x, site.position.y, site.position.z]), heading)
         self.site_pub.publish(site)
         response.success, response.site = True, site
-        response.message = "ok" + (f" (unknown exclude_site_ids ignored: {unknown})" if unknown else "")
+        response.message = "ok" + (f" (unknown exclude_site_ids ignored: {unknown})" if unknown else "") + (
+            f" (not checked by the solver: {unchecked})" if unchecked else "")
         response.reject_reasons = [k for k, _ in counts.most_common()]
         response.reject_counts = [int(v) for _, v in counts.most_common()]
         self.diagnostics.health.count("selections")
@@ -490,12 +516,36 @@ class SiteSelectorNode(Node):
             return None, f"rangefinder: {res.message}"
         return res, ""
 
-    def _site_msg(self, c: Candidate, measured: Any) -> Any:
+    async def _solver_plans(self, site: Any) -> tuple[bool | None, str]:
+        """Would the trajectory solver plan this site once the rover has turned onto it? (True, ""),
+        (False, the solver's reason) or (None, why it could not be asked). The solver is asked, not
+        re-implemented: its error budget (the motor lot, the range's spread), air and stop margin are
+        its parameters, so a site that passes here is not refused at the mission's solve."""
+        if not self.params["solver_check"]:
+            return None, ""
+        if not self.solve_client.service_is_ready():
+            return None, f"{self.params['solver_service']} not ready"
+        site = copy.deepcopy(site)  # its position may be the measurement's own Point: never turn that
+        x, _, z = in_plane_after_turn(site.position.x, site.position.y, site.position.z)
+        site.position.x, site.position.y, site.position.z = x, 0.0, z
+        site.azimuth_rad = 0.0
+        req = self._SolveLaunch.Request(site=site, auto_angle=True, commit=False)
+        res = await call_with_timeout(self, self.solve_client, req, float(self.params["solver_timeout_s"]))
+        if res is None:
+            return None, f"no answer from {self.params['solver_service']} in {self.params['solver_timeout_s']:g} s"
+        if res.success:
+            return True, ""
+        if res.solution.reason:  # infeasible: the solver's numbers
+            return False, str(res.solution.reason)
+        return None, f"the solver could not take the site ({res.message})"
+
+    def _site_msg(self, c: Candidate, measured: Any, numbered: bool = True) -> Any:
         s = self._LandingSite()
         s.header.stamp = self.get_clock().now().to_msg()
         s.header.frame_id = FRAME_ID
-        s.site_id = self.next_site_id
-        self.next_site_id += 1
+        if numbered:  # a what-if copy takes no id
+            s.site_id = self.next_site_id
+            self.next_site_id += 1
         s.pixel_u, s.pixel_v, s.score = c.u, c.v, c.score
         s.slope_rad = c.slope_rad
         s.roughness_m = math.nan  # a monocular image gives no height spread in metres (see site_selection)

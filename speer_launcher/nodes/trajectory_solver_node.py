@@ -28,7 +28,7 @@ launcher's azimuth), more than `max_out_of_plane_m` is refused with the numbers,
 `ignition_time_s` in every plan counts from separation (the bot leaving the tube).
 
 Stop height (finite model, `error_budget` true by default): a feasible plan is solved again at its
-angle with the burn ending confidence x the 1-sigma burn-end height error above the floor
+angle (with an auto angle, at every angle if that one cannot afford the margin) with the burn ending confidence x the 1-sigma burn-end height error above the floor
 (flight_dynamics/margin.py: the closed loop's timing `budget_timing_sigma_s`, the site's range and
 elevation spread, never below `budget_range_sigma_m` / `budget_elevation_sigma_rad`, and with
 `budget_motor_lot` the motor lot's scatter and igniter spread of config/motor_lot.yaml), never below
@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -69,7 +68,7 @@ from speer_common.plan import (
     PitGeometry,
 )
 from speer_launcher.flight_dynamics.air import VACUUM, Air, air_from_scenario
-from speer_launcher.flight_dynamics.margin import ErrorBudget, config_with_margin, predict
+from speer_launcher.flight_dynamics.margin import ErrorBudget, predict, solve_with_margin
 from speer_launcher.flight_dynamics.solver import MODELS, SolverConfig, solve
 
 FRAME_ID = "launcher"  # DESIGN "Frames": origin at the tube exit, x toward the pit, y left, z up
@@ -448,24 +447,14 @@ class TrajectorySolverNode(Node):
         loaded = self.loaded  # parsed when the parameters were set, not per solve
         target = site_from_msg(site, float(p["max_out_of_plane_m"]))
 
-        def fly(cfg: SolverConfig, angle: float | None) -> LaunchSolution:
-            return solve(
-                target, loaded.geometry, loaded.motor, gravity_mps2=float(p["gravity_mps2"]), angle_rad=angle,
-                bot=loaded.bot, launcher=loaded.launcher, config=cfg, air=loaded.air,
-            )
-
-        sol = fly(config, None if auto_angle else angle_rad)
-        if not (sol.feasible and config.model == "finite" and bool(p["error_budget"])):
-            return sol
-        # the margin from the error budget: the same axis and angle, the burn ending higher (a stop high
-        # and a short fall is survivable, an impact is not)
-        margined = config_with_margin(sol, self.error_budget(site), config, robust=bool(p["robust_stop"]))
-        if margined.stop_height_m <= config.stop_height_m:
-            return sol
-        final = fly(margined, sol.launch_angle_rad)
-        if "angle_auto" in sol.extras:  # the angle is still the one the auto angle chose
-            final = replace(final, extras={**final.extras, "angle_auto": sol.extras["angle_auto"]})
-        return final
+        angle = None if auto_angle else angle_rad
+        kw: dict[str, Any] = dict(gravity_mps2=float(p["gravity_mps2"]), angle_rad=angle, bot=loaded.bot,
+                                  launcher=loaded.launcher, config=config, air=loaded.air)
+        if not (config.model == "finite" and bool(p["error_budget"])):
+            return solve(target, loaded.geometry, loaded.motor, **kw)
+        # the margin from the error budget (a stop high and a short fall is survivable, an impact is not)
+        return solve_with_margin(target, loaded.geometry, loaded.motor, budget=self.error_budget(site),
+                                 robust=bool(p["robust_stop"]), **kw)
 
     def error_budget(self, site: LandingSite) -> ErrorBudget:
         """The 1-sigma errors this plan still carries: the closed loop's timing (a parameter), the

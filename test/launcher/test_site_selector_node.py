@@ -50,6 +50,7 @@ def test_select_site_measures_and_publishes_a_lit_boulder_free_site(
     spin_until(lambda: sel.image is not None and sel.intrinsics is not None, 120.0, "a rendered frame")
     res = _call(peer, spin_until, SelectSite, "/launcher/site_selector/select_site", SelectSite.Request())
     assert res.success, res.message
+    assert "not checked by the solver: solve not ready" in res.message  # no solver in this graph: said so
     s = res.site
     assert s.range_measured and s.header.frame_id == "launcher" and 0 < s.score <= 1
     assert 0 <= s.pixel_u < 160 and 0 <= s.pixel_v < 120
@@ -72,6 +73,34 @@ def test_select_site_measures_and_publishes_a_lit_boulder_free_site(
     shaky = _call(peer, spin_until, SelectSite, "/launcher/site_selector/select_site", SelectSite.Request())
     assert not shaky.success and "unsteady range (measured) 2" in shaky.message, shaky.message
     sel.set_parameters([Parameter("max_range_stddev_m", value=0.3)])
+    # the trajectory solver has the last word: a measured site it refuses is passed over, asked as
+    # a what-if in the launch plane (the rover turned onto it), never committed
+    asked: list[Any] = []
+
+    def solver(req: Any, resp: Any) -> Any:
+        asked.append(req)
+        if len(asked) == 1:
+            resp.success, resp.message = False, "infeasible: spring travel"
+            resp.solution.feasible, resp.solution.reason = False, "spring travel: compression 10.48 cm > limit 10.00 cm"
+        else:
+            resp.success, resp.message = True, "ok (what-if: not committed)"
+            resp.solution.feasible = True
+        return resp
+
+    from speer_msgs.srv import SolveLaunch
+
+    peer.create_service(SolveLaunch, "/launcher/solve", solver)
+    spin_until(sel.solve_client.service_is_ready, 10.0, "the solver's service")
+    checked = _call(peer, spin_until, SelectSite, "/launcher/site_selector/select_site", SelectSite.Request())
+    assert checked.success and "not checked" not in checked.message, checked.message
+    assert len(asked) == 2 and "unplannable (solver)" in list(checked.reject_reasons), checked
+    assert all(not r.commit and r.auto_angle and r.site.position.y == 0.0 and r.site.azimuth_rad == 0.0
+               for r in asked)
+    q = checked.site.position  # the answered site is the second asked, turned into the plane
+    assert asked[1].site.position.x == pytest.approx(math.hypot(q.x, q.y), abs=1e-9)
+    assert asked[1].site.position.z == pytest.approx(q.z, abs=1e-9)
+    assert math.hypot(asked[0].site.position.x - asked[1].site.position.x,
+                      asked[0].site.position.z - asked[1].site.position.z) > 0.0
     # a black frame: refused with the reason, nothing published, the node keeps running
     n_sites = len(sites)
     cam.set_parameters([Parameter("fault", value="black")])

@@ -114,20 +114,21 @@ def test_paper_80m_with_the_real_d12_is_refused_before_any_preload(repo: Path, t
     assert rep["safing"] == []  # nothing moved, nothing to make safe
 
 
-def test_earth_field_test_is_refused_at_solve_before_any_preload(repo: Path, tmp_path: Path) -> None:
+def test_earth_field_test_flies_a_site_the_solver_plans_with_its_margin(repo: Path, tmp_path: Path) -> None:
     """The Arizona field test through the graph (E16, 1 kg, Flagstaff air, the public motor lot): the
-    camera picks a lit floor site ~12.7 m out, and the plan with the error budget's stop margin (the
-    lot's scatter, ~2 m on Earth) needs more spring than the launcher has. The solver says so with its
-    numbers, before anything moved (README "Earth and Mars")."""
+    envelope screen (vacuum, no margin) passes lit sites beyond what the solver's error budget
+    affords, so the selector asks the solver itself and passes over the one it refuses; the site it
+    answers is planned, flown and lit. The landing is the lot's to decide (4.5 % land at 2 m/s in
+    the Monte Carlo, README "Earth and Mars"): only its report is asserted."""
     rep = sim(repo, tmp_path / "out", "--seed", "1", "--scenario", "earth_field_test")
     why = (rep.get("outcome"), rep.get("failed_step"), rep.get("reason"), rep["_stderr"][-1500:])
-    assert rep["outcome"] == "refused" and rep["failed_step"] == "solve" and rep["_status"] == 2, why
-    m = re.search(r"spring travel: compression (\d+\.\d+) cm > limit (\d+\.\d+) cm", rep["reason"])
-    assert m and float(m.group(1)) > float(m.group(2)) == 10.0, why
-    assert [s["name"] for s in rep["steps"]] == ["select_site", "measure_range", "solve"], rep["steps"]
-    assert not rep["released"] and rep["safing"] == []  # nothing moved, nothing to make safe
-    # the site it refused is on the field test's floor, measured by the rangefinder
+    assert rep["released"] and rep["outcome"] in ("landed", "hard_landing"), why
+    select = next(s for s in rep["steps"] if s["name"] == "select_site")
+    assert "unplannable (solver)" in select["detail"], select
+    solve = next(s for s in rep["steps"] if s["name"] == "solve")
+    assert solve["status"] == "ok", solve
     assert rep["site"]["z_m"] == pytest.approx(-25.0, abs=0.6) and rep["range"]["count"] >= 5
+    assert rep["telemetry_complete"] and rep["touchdown_speed_mps"] > 0.0, why
 
 
 def _assert_landed(rep: dict[str, Any]) -> None:
