@@ -28,7 +28,8 @@ launcher's azimuth), more than `max_out_of_plane_m` is refused with the numbers,
 `ignition_time_s` in every plan counts from separation (the bot leaving the tube).
 
 Stop height (finite model, `error_budget` true by default): a feasible plan is solved again at its
-angle (with an auto angle, at every angle if that one cannot afford the margin) with the burn ending confidence x the 1-sigma burn-end height error above the floor
+angle (with an auto angle, at every angle if that one cannot afford the margin) with the burn ending
+confidence x the 1-sigma burn-end height error above the floor
 (flight_dynamics/margin.py: the closed loop's timing `budget_timing_sigma_s`, the site's range and
 elevation spread, never below `budget_range_sigma_m` / `budget_elevation_sigma_rad`, and with
 `budget_motor_lot` the motor lot's scatter and igniter spread of config/motor_lot.yaml), never below
