@@ -58,7 +58,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     h.add_argument("--json", action="store_true")
     v = sub.add_parser("servo", help="an aim servo's angle table from measured pulse/angle pairs")
     v.add_argument("servo", choices=("elevation", "tilt"), help="the table to fit (config/aim.yaml)")
-    v.add_argument("path", help="CSV: pulse_us, angle_deg [, note]; repeat a pulse to measure repeatability")
+    v.add_argument("path", nargs="+", help="CSV: pulse_us, angle_deg [, note]; repeat a pulse to measure "
+                   "repeatability; or (elevation) mission recordings (.mcap), one launch each at >= 3 elevations: "
+                   "the bot's accelerometer at rest in the tube is the inclinometer")
+    v.add_argument("--gravity", type=float, default=None,
+                   help="recordings: local gravity, m/s^2 (default: the plans', which must agree)")
     v.add_argument("--patch", default=None, help="write the reviewed YAML patch here (not inside config/)")
     v.add_argument("--json", action="store_true")
 
@@ -153,8 +157,49 @@ def run_servo(args: argparse.Namespace) -> int:
 
     from speer_launcher.calibration import servo_fit
 
+    paths = list(args.path)
+    recordings = [p for p in paths if p.endswith(".mcap")]
+
+    def from_recordings() -> tuple[Any, Any, dict[str, Any], list[str]]:
+        from speer_launcher.calibration import elevation_fit
+
+        if args.servo != "elevation":
+            raise InputError(f"{args.servo}: no sensor the graph records measures this servo's angle; give a CSV of "
+                             "inclinometer readings")
+        if len(recordings) != len(paths):
+            raise InputError("give either one CSV or mission recordings (.mcap), not both")
+        windows = [elevation_fit.rest_window_from_recording(p) for p in recordings]
+        gs = {round(w.gravity_mps2, 6) for w in windows}
+        if args.gravity is None and len(gs) != 1:
+            raise InputError(f"the recordings' plans disagree on gravity ({sorted(gs)} m/s^2): give --gravity")
+        g = float(args.gravity) if args.gravity is not None else windows[0].gravity_mps2
+        ef = elevation_fit.fit(windows, g)
+        pulse_us = np.array([w.pulse_s * 1e6 for w in windows])
+        launches = [{"recording": w.source, "pulse_us": w.pulse_s * 1e6,
+                     "commanded_deg": math.degrees(w.commanded_rad), "angle_deg": math.degrees(float(a)),
+                     "sigma_deg": math.degrees(float(sd)), "samples": w.samples}
+                    for w, a, sd in zip(windows, ef.angle_rad, ef.sigma_rad, strict=True)]
+        extra = {"launches": launches, "accel_offset_mps2": [float(v) for v in ef.accel_offset_mps2],
+                 "accel_offset_sigma_mps2": [float(v) for v in ef.accel_offset_sigma_mps2],
+                 "residual_rms_mps2": ef.residual_rms_mps2, "gravity_mps2": g}
+        lines = [f"  {x['pulse_us']:.1f} us: commanded {x['commanded_deg']:.3f} deg, got {x['angle_deg']:.3f} +- "
+                 f"{x['sigma_deg']:.3f} deg ({x['samples']} samples at rest, {x['recording']})" for x in launches]
+        lines.append("  accelerometer offset (body) " + ", ".join(
+            f"{1e3 * v / 9.80665:+.1f}+-{1e3 * s / 9.80665:.1f}" for v, s in
+            zip(ef.accel_offset_mps2, ef.accel_offset_sigma_mps2, strict=True)) + f" mg; residual "
+            f"{1e3 * ef.residual_rms_mps2:.2f} mm/s^2 rms")
+        return pulse_us, np.degrees(ef.angle_rad), extra, lines
+
     def compute() -> Fitted:
-        table = servo_fit.fit(*servo_fit.read_pairs(args.path))
+        if recordings:
+            pulse_us, angle_deg, extra, detail = from_recordings()
+            source = ", ".join(recordings)
+        else:
+            if len(paths) != 1:
+                raise InputError(f"{len(paths)} CSV files: give one (or mission recordings, .mcap)")
+            pulse_us, angle_deg = servo_fit.read_pairs(paths[0])
+            extra, detail, source = {}, [], paths[0]
+        table = servo_fit.fit(pulse_us, angle_deg)
         rep = math.degrees(table.repeat_sigma_rad) if math.isfinite(table.repeat_sigma_rad) else None
         out = {"servo": args.servo, "points": int(table.pulse_s.size), "measurements": table.rows,
                "angle_rad": [float(a) for a in table.angle_rad], "pulse_s": [float(p) for p in table.pulse_s],
@@ -164,7 +209,7 @@ def run_servo(args: argparse.Namespace) -> int:
                 f"{math.degrees(table.angle_rad[0]):.2f}..{math.degrees(table.angle_rad[-1]):.2f} deg; repeatability "
                 f"{rep if rep is None else round(rep, 3)} deg, worst spread {out['worst_spread_deg']:.2f} deg, off a "
                 f"straight line by up to {out['linear_residual_deg']:.2f} deg")
-        return servo_fit.patch_yaml(table, args.servo, args.path), out, [line]
+        return servo_fit.patch_yaml(table, args.servo, source), {**out, **extra}, [line, *detail]
 
     return _report("servo", args, compute)
 

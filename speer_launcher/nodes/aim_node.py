@@ -333,6 +333,7 @@ class AimNode(Node):
         m.at_target = self.settled("elevation", now) if not self.fault else False
         m.latch_closed = self.latch_closed
         m.latch_servo_pulse_s = self.pulse_cmd["latch"]
+        m.elevation_servo_pulse_s = self.pulse_cmd["elevation"]  # what `calibrate servo` pairs with the angle got
         self.state_pub.publish(m)
         if not self.fault:
             self.diagnostics.health.ok(f"releases {self.releases}; latch {'closed' if self.latch_closed else 'open'}")
