@@ -93,3 +93,13 @@ def rover_turn_rad(site_x_m: float, site_y_m: float, max_out_of_plane_m: float) 
 def in_plane_after_turn(site_x_m: float, site_y_m: float, site_z_m: float) -> tuple[float, float, float]:
     """Where the site is in the launch frame once the rover turned onto it: same distance, y = 0."""
     return math.hypot(site_x_m, site_y_m), 0.0, site_z_m
+
+
+def rover_heading_rad(believed_rad: float, reported_rad: float | None) -> float:
+    """The rover's heading (terrain frame) the launch frame is built on: the rover's own report when it
+    gives one, else the heading the sequencer last commanded (or configured at start). A launcher
+    restarted on a rover it had turned otherwise takes the start heading for the turned one: the
+    selector's beam, pointed in the frame it believes, ranges the floor beside the site it reports."""
+    if reported_rad is not None and math.isfinite(reported_rad):
+        return float(reported_rad)
+    return float(believed_rad)

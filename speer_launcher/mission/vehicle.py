@@ -19,6 +19,10 @@ class Rover(Protocol):
     def turn_to(self, heading_rad: float) -> None:
         """Command the rover's heading (terrain frame, rad); returns at once (no heading feedback)."""
 
+    def heading_rad(self) -> float | None:
+        """The heading the rover stands at (terrain frame, rad), None when it cannot say: a launcher
+        restarted on a rover it had turned must not take the configured start heading for it."""
+
 
 class Loader(Protocol):
     sets_attitude: bool
@@ -36,6 +40,9 @@ class NoRover:
 
     def turn_to(self, heading_rad: float) -> None:
         raise RuntimeError("rover_backend none cannot turn the rover")
+
+    def heading_rad(self) -> float | None:
+        return None  # never turned by the launcher: the configured heading stands
 
 
 class MechanicalLoader:

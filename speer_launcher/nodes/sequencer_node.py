@@ -255,8 +255,9 @@ class RosPorts:
         (`rover_backend` sim: the world honours the turn; none: an off-plane site is refused)."""
         from speer_msgs.srv import SelectSite
 
-        # the selector's map is registered at the heading the launcher started with
-        turned = self.node.rover_azimuth_rad - float(self.node.params["rover_azimuth_rad"])
+        # the selector's map is registered at the heading the launcher started with; the heading now
+        # is the rover's (a restarted sequencer's memory of its turns is gone, the rover's turn is not)
+        turned = self.node.heading_now() - float(self.node.params["rover_azimuth_rad"])
         req = SelectSite.Request(exclude_site_ids=list(exclude_site_ids), heading_rad=turned)
         if self.node.goal_hint is not None:
             req.use_hint, req.hint = True, self.node.goal_hint
@@ -776,6 +777,17 @@ class SequencerNode(Node):
         q = plan_loading_attitude(solution_from_msg(plan.msg))
         self.loader.load((float(q[0]), float(q[1]), float(q[2]), float(q[3])))
         self.get_logger().info(f"loader: bot in the plan's attitude (w, x, y, z) {[round(float(c), 4) for c in q]}")
+
+    def heading_now(self) -> float:
+        """The rover's heading (terrain frame): its report when it gives one, else the one kept here."""
+        heading = rules.rover_heading_rad(self.rover_azimuth_rad, self.rover.heading_rad())
+        if heading != self.rover_azimuth_rad:
+            self.get_logger().warning(
+                f"the rover stands at heading {heading:.4f} rad, not {self.rover_azimuth_rad:.4f} rad as kept here "
+                "(a restart on a turned rover): the launch frame is built on the rover's"
+            )
+            self.rover_azimuth_rad = heading
+        return heading
 
     def turn_rover(self, turn_rad: float) -> None:
         """The rover turns by turn_rad (its heading is kept here: the rover reports none)."""

@@ -67,3 +67,24 @@ def test_the_rover_turns_a_site_into_the_launch_plane() -> None:
     assert (x, y, z) == (pytest.approx(math.hypot(20.0, 2.0)), 0.0, -40.0)
     with pytest.raises(StepError):
         rules.rover_turn_rad(math.nan, 1.0, 0.1)
+
+
+def test_a_restarted_sequencer_builds_the_launch_frame_on_the_rovers_heading_not_the_start_heading() -> None:
+    # the launcher died with the rover turned -10.84 deg onto a site; restarted, it keeps the configured 0
+    start, turned = 0.0, math.radians(-10.84)
+    assert rules.rover_heading_rad(start, turned) == turned  # the rover's report wins
+    assert rules.rover_heading_rad(turned, None) == turned  # a rover that reports none: the heading kept
+    assert rules.rover_heading_rad(turned, math.nan) == turned
+    # why it matters: a site the image shows at -11.9 deg, 29.3 m out on the floor, pointed at in the
+    # believed frame, is ranged where the beam goes in the rover's: 2 R sin(turn / 2) = 5.5 m beside it
+    # (test_pit_40m_calibrated_lot: the floor there 0.0-0.6 m off the site's, the range off by as much)
+    site_bearing, site_distance = math.radians(-11.9), 29.3
+
+    def on_floor(heading: float) -> tuple[float, float]:
+        a = heading + site_bearing
+        return site_distance * math.cos(a), site_distance * math.sin(a)
+
+    (xb, yb), (xr, yr) = on_floor(start), on_floor(turned)
+    assert math.hypot(xr - xb, yr - yb) == pytest.approx(5.53, abs=0.01)
+    h = rules.rover_heading_rad(start, turned)
+    assert on_floor(h) == (xr, yr)  # the frame the selector points in is the one the beam goes out in

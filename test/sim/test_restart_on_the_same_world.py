@@ -105,3 +105,20 @@ def test_the_loaded_spring_found_just_after_a_read_error_is_still_logged(ros_con
     err = capfd.readouterr().err
     assert err.count("]: sim Tic: powering up\n") == 1, err  # the repeat is throttled
     assert "found at start: spring loaded 60.00 mm" in err, err
+
+
+def test_a_restarted_sim_rover_reports_the_heading_the_world_was_turned_to(
+    ros_context: Any, executor: Any, make_node: Any, spin_until: Any
+) -> None:
+    from speer_sim.backends.vehicle import SimRover
+    from speer_sim.nodes.sim_world_node import SimWorldNode
+
+    world = SimWorldNode(context=ros_context, parameter_overrides=_params({"tick_hz": 20.0}))
+    world.world.set_azimuth(-0.1892)  # the dead launcher had turned the rover onto its site
+    world.tick()
+    executor.add_node(world)
+    rover = SimRover(make_node("sequencer_like"))
+    spin_until(lambda: rover.heading_rad() is not None, 10.0, "the sim rover to hear the world's heading")
+    assert rover.heading_rad() == pytest.approx(-0.1892, abs=1e-9)
+    rover.turn_to(-0.05)  # its own command is the newer: reported at once
+    assert rover.heading_rad() == pytest.approx(-0.05)

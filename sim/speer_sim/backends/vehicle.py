@@ -1,6 +1,8 @@
 """`sim` rover and loader for the sequencer: the world takes the rover's heading
 (EVENT_SET_AZIMUTH, terrain frame) and the bot's loading attitude (EVENT_LOAD_ATTITUDE, x y z w)
-at their stamps."""
+at their stamps. The rover reports its heading: the world's (/sim/launcher_joints rover_heading)
+until it is commanded, then the one commanded, as a rover keeps its heading while the launcher's
+software restarts."""
 
 from __future__ import annotations
 
@@ -8,6 +10,7 @@ from typing import Any
 
 from speer_launcher.mission.vehicle import LOADERS, ROVERS, Loader, Rover
 from speer_sim.backends.events import EventSender
+from speer_sim.backends.world_state import WorldJoints
 
 
 class SimRover:
@@ -15,9 +18,19 @@ class SimRover:
 
     def __init__(self, node: Any) -> None:
         self.events = EventSender(node)
+        self._heading_rad: float | None = None
+        self.world = WorldJoints(node, self._adopt)
+
+    def _adopt(self, joints: dict[str, tuple[float, float]]) -> None:
+        if self._heading_rad is None:  # a turn commanded before the world answered is the newer
+            self._heading_rad = joints.get("rover_heading", (None, 0.0))[0]
 
     def turn_to(self, heading_rad: float) -> None:
+        self._heading_rad = float(heading_rad)
         self.events.send(self.events.types.EVENT_SET_AZIMUTH, [heading_rad])
+
+    def heading_rad(self) -> float | None:
+        return self._heading_rad
 
 
 class SimLoader:

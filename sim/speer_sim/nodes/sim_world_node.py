@@ -28,8 +28,8 @@ ROS interface (names relative to the node's namespace unless absolute; SI units,
   tick, body frame "bot", noise-free; for the bot's sim IMU backend, which adds the LSM6DSOX model of
   speer_sim/sensors/imu_model.py; in the wheels (spin with slip), in the stroke, in flight, landed),
   `sim/launcher_joints` (sensor_msgs/JointState, latched: the spring's compression, the wheels'
-  true speeds and the elevation, on change: what the launcher's hardware holds whatever its
-  software does, adopted by a restarted launcher's sim backends),
+  true speeds, the elevation and the rover's heading, on change: what the launcher's hardware holds
+  whatever its software does, adopted by a restarted launcher's sim backends),
   `sim/launch_truth` (speer_msgs/LaunchTruth, latched: transient local, depth 1; release and
   separation stamps, exit velocity in the launch frame, body rate at separation; re-published with
   the ignition and with the touchdown filled in).
@@ -358,10 +358,12 @@ class SimWorldNode(Node):
     def _publish_joints(self) -> None:
         """`sim/launcher_joints` (sensor_msgs/JointState, latched): preload (position: compression, m),
         wheel_0 and wheel_1 (velocity: the wheels' true speeds, rad/s, launcher sense), elevation
-        (position, rad). At most every JOINTS_PERIOD_S while they move, and their resting values as
-        soon as they settle: a late joiner (a restarted launcher) reads the last one."""
+        (position, rad), rover_heading (position: the rover's azimuth, terrain frame, rad). At most
+        every JOINTS_PERIOD_S while they move, and their resting values as soon as they settle: a
+        late joiner (a restarted launcher) reads the last one."""
         w = self.world
-        state = (float(w.compression_m), float(w.wheels[0]), float(w.wheels[1]), float(w.elevation_rad))
+        state = (float(w.compression_m), float(w.wheels[0]), float(w.wheels[1]), float(w.elevation_rad),
+                 float(w.azimuth_rad))
         settled = state == self._joints_last
         self._joints_last = state
         if state == self._joints_sent:
@@ -372,9 +374,9 @@ class SimWorldNode(Node):
         msg = self._JointState()
         msg.header.stamp = _stamp(self.sim_time_s)
         msg.header.frame_id = "launcher"
-        msg.name = ["preload", "wheel_0", "wheel_1", "elevation"]
-        msg.position = [state[0], 0.0, 0.0, state[3]]
-        msg.velocity = [0.0, state[1], state[2], 0.0]
+        msg.name = ["preload", "wheel_0", "wheel_1", "elevation", "rover_heading"]
+        msg.position = [state[0], 0.0, 0.0, state[3], state[4]]
+        msg.velocity = [0.0, state[1], state[2], 0.0, 0.0]
         self.joints_pub.publish(msg)
 
     def _publish(self) -> None:
