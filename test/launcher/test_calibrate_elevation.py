@@ -16,8 +16,8 @@ from speer_common.loading import plan_loading_attitude
 from speer_common.plan import InputError, LaunchSite
 from speer_launcher.calibration import elevation_fit
 from speer_launcher.flight_dynamics.solver import solve
-from speer_sim.dynamics.spin_transfer import elevation_turn
 from speer_sim.dynamics.rigid_body import quat_conj, quat_mul, quat_rotate
+from speer_sim.dynamics.spin_transfer import elevation_turn
 from speer_sim.sensors.imu_model import ImuModel, ImuSpec
 from speer_sim.world import scenario
 from speer_sim.world.noise import NoiseModel
