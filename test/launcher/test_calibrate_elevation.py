@@ -89,7 +89,7 @@ def test_degenerate_launches_are_refused_with_the_reason() -> None:
         elevation_fit.fit(ws, 1.62)
     with pytest.raises(InputError, match="at least 2 launches"):
         elevation_fit.fit(ws[:1], 1.62)
-    with pytest.raises(InputError, match="not the 9.81 m/s"):  # Moon launches read as Earth's
+    with pytest.raises(InputError, match=r"not the 9\.81 m/s"):  # Moon launches read as Earth's
         elevation_fit.fit(ws, 9.81)
 
 
