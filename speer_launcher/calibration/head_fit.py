@@ -12,7 +12,9 @@ beam against the camera, not the camera against the launcher (that needs a surve
 Ranges spread over a factor of two or more separate the parallax of the two optics' offsets from
 the angle; fewer than MIN_SPOTS spots, or a spot outside its image, are refused.
 
-CSV: range_m, u_px, v_px, pan_deg, tilt_deg, width_px, height_px, and optionally note.
+CSV: range_m, u_px, v_px, pan_deg, tilt_deg, width_px, height_px, and optionally note. Or the graph's
+recording of the same procedure (spots_from_recording): the frames and the SF11's readings, the spot
+found in each frame, the head held at one pointing the operator states.
 """
 
 from __future__ import annotations
@@ -75,6 +77,74 @@ def read_spots(path: str | Path) -> Spots:
     if len(r) < MIN_SPOTS:
         raise InputError(f"{path}: {len(r)} spot(s); the fit needs at least {MIN_SPOTS}")
     return Spots(np.array(r), np.array(uv), np.array(pan), np.array(tilt), size)
+
+
+RANGE_WINDOW_S = 0.5  # a frame's range: the SF11's readings within this of its stamp
+MIN_READINGS = 3
+STEADY_M = 0.15  # their spread (1.4826 MAD) at most this or STEADY_REL of the range: the card held still
+STEADY_REL = 0.01
+
+
+@dataclass(frozen=True)
+class RecordedSpots:
+    spots: Spots
+    frames: int
+    skipped: dict[str, int]  # why frames gave no row, with counts
+
+
+def spots_from_recording(path: str | Path, pan_rad: float, tilt_rad: float) -> RecordedSpots:
+    """Spot rows from a bench recording (the graph's MCAP): every camera frame with the spot found
+    (spot_image.find_spot) and the rangefinder steady around it (median of its readings within
+    RANGE_WINDOW_S), at the head's pan and tilt (the SF11 backend has no pan-tilt: the head is pointed
+    by hand and held; the operator says where). Frames without a spot or with the range moving are
+    counted by reason, not fatal; fewer than MIN_SPOTS rows are refused with those counts."""
+    from collections import Counter
+
+    from speer_launcher import recording
+    from speer_launcher.calibration.spot_image import find_spot
+    from speer_launcher.sensing.image_codec import image_from_msg
+
+    topics = {"/launcher/range", "/launcher/camera/image_raw"}
+    rec = recording.read(path, topics)
+    missing = [t for t in sorted(topics) if not rec.get(t)]
+    if missing:
+        raise InputError(f"{path}: no {', '.join(missing)} in the recording: the spot needs the camera's frames "
+                         "and the rangefinder's readings")
+    rt = np.array([t for t, _m in rec.get("/launcher/range")])
+    rv = np.array([float(m.range) for _t, m in rec.get("/launcher/range")])
+    skipped: Counter[str] = Counter()
+    r, uv, size = [], [], []
+    frames = rec.get("/launcher/camera/image_raw")
+    for t, msg in frames:
+        near = rv[np.abs(rt - t) <= RANGE_WINDOW_S]
+        near = near[np.isfinite(near)]
+        if near.size < MIN_READINGS:
+            skipped["fewer than 3 range readings around the frame"] += 1
+            continue
+        med = float(np.median(near))
+        spread = 1.4826 * float(np.median(np.abs(near - med)))
+        if spread > max(STEADY_M, STEADY_REL * med):
+            skipped["range moving"] += 1
+            continue
+        if not 0.2 <= med <= 120.0:
+            skipped["range outside 0.2-120 m"] += 1
+            continue
+        try:
+            img = image_from_msg(msg)
+            spot = find_spot(img)
+        except InputError as exc:
+            skipped[str(exc).split(":")[0]] += 1
+            continue
+        r.append(med)
+        uv.append((spot.u_px, spot.v_px))
+        size.append((int(msg.width), int(msg.height)))
+    if len(r) < MIN_SPOTS:
+        why = ", ".join(f"{k} {v}" for k, v in skipped.most_common()) or "none skipped"
+        raise InputError(f"{path}: {len(r)} frame(s) with a spot and a steady range of {len(frames)}; the fit needs "
+                         f"at least {MIN_SPOTS} ({why})")
+    n = len(r)
+    spots = Spots(np.array(r), np.array(uv), np.full(n, float(pan_rad)), np.full(n, float(tilt_rad)), size)
+    return RecordedSpots(spots, len(frames), dict(skipped))
 
 
 def predicted(head: SensorHead, s: Spots, camera_path: str | Path | None = None) -> FloatArray:

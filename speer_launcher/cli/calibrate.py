@@ -53,7 +53,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     w.add_argument("--patch", default=None, help="write the reviewed YAML patch here (not inside config/)")
     w.add_argument("--json", action="store_true")
     h = sub.add_parser("sensor-head", help="the rangefinder's beam alignment from its spot in the camera's image")
-    h.add_argument("path", help="CSV: range_m, u_px, v_px, pan_deg, tilt_deg, width_px, height_px [, note]")
+    h.add_argument("path", help="CSV: range_m, u_px, v_px, pan_deg, tilt_deg, width_px, height_px [, note]; or a "
+                   "bench recording (.mcap): the camera's frames of the spot on a card at several ranges, the head "
+                   "held at --pan-deg/--tilt-deg")
+    h.add_argument("--pan-deg", type=float, default=None, help="recording: the head's pan (default: its survey pan)")
+    h.add_argument("--tilt-deg", type=float, default=None, help="recording: the head's tilt (default: its survey tilt)")
     h.add_argument("--patch", default=None, help="write the reviewed YAML patch here (not inside config/)")
     h.add_argument("--json", action="store_true")
     v = sub.add_parser("servo", help="an aim servo's angle table from measured pulse/angle pairs")
@@ -138,15 +142,29 @@ def run_head(args: argparse.Namespace) -> int:
 
     def compute() -> Fitted:
         head = load_sensor_head()
-        fit = head_fit.fit(head, head_fit.read_spots(args.path))
+        extra: dict[str, Any] = {}
+        if args.path.endswith(".mcap"):
+            pan = math.radians(args.pan_deg) if args.pan_deg is not None else head.survey_pan_rad
+            tilt = math.radians(args.tilt_deg) if args.tilt_deg is not None else head.survey_tilt_rad
+            got = head_fit.spots_from_recording(args.path, pan, tilt)
+            spots = got.spots
+            extra = {"frames": got.frames, "frames_skipped": got.skipped, "pan_deg": math.degrees(pan),
+                     "tilt_deg": math.degrees(tilt)}
+        else:
+            spots = head_fit.read_spots(args.path)
+        fit = head_fit.fit(head, spots)
         was = head.rangefinder_alignment_rad
         out = {"rangefinder_alignment_rad": [fit.yaw_rad, fit.pitch_rad], "sigma_rad": list(fit.sigma_rad),
                "was": list(was), "residual_rms_px": fit.residual_rms_px, "residual_max_px": fit.residual_max_px,
-               "spots": fit.n}
+               "spots": fit.n, **extra}
         line = (f"rangefinder beam: yaw {math.degrees(fit.yaw_rad):+.3f} +- {math.degrees(fit.sigma_rad[0]):.3f} deg, "
                 f"pitch {math.degrees(fit.pitch_rad):+.3f} +- {math.degrees(fit.sigma_rad[1]):.3f} deg off the head "
                 f"boresight (was {list(was)}); {fit.n} spots, residual rms {fit.residual_rms_px:.2f} px, max "
                 f"{fit.residual_max_px:.2f} px")
+        if extra:
+            skipped = "".join(f"; {k}: {v}" for k, v in extra["frames_skipped"].items())
+            line += (f"; {fit.n} of {extra['frames']} frames used at pan {extra['pan_deg']:.2f}, tilt "
+                     f"{extra['tilt_deg']:.2f} deg{skipped}")
         return head_fit.patch_yaml(fit, args.path, was), out, [line]
 
     return _report("sensor-head", args, compute)

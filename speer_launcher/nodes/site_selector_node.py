@@ -70,6 +70,7 @@ from speer_launcher.mapping.height_map import HeightMap
 from speer_launcher.mission.rules import in_plane_after_turn
 from speer_launcher.nodes.camera_node import image_msg
 from speer_launcher.sensing.camera_model import Intrinsics
+from speer_launcher.sensing.image_codec import image_from_msg
 from speer_launcher.sensing.map_sites import MapSite, MapSiteConfig, select_from_map
 from speer_launcher.sensing.map_sites import coverage as map_sites_coverage
 from speer_launcher.sensing.site_context import prior_from_scenario, solver_reachability
@@ -176,26 +177,6 @@ def head_turned(head: SensorHead, heading_rad: float) -> SensorHead:
     x, y, z = (float(v) for v in to_map(head.position_m, heading_rad))
     return replace(head, position_m=(x, y, z), survey_pan_rad=head.survey_pan_rad + heading_rad,
                    pan_limits_rad=(lo + heading_rad, hi + heading_rad))
-
-
-def image_from_msg(msg: Any) -> np.ndarray:
-    """sensor_msgs/Image -> ndarray; InputError for encodings or sizes that do not add up."""
-    enc = msg.encoding.lower()
-    channels, dtype = {"mono8": (1, np.uint8), "bgr8": (3, np.uint8), "rgb8": (3, np.uint8),
-                       "mono16": (1, np.uint16)}.get(enc, (0, np.uint8))
-    if channels == 0:
-        raise InputError(f"image encoding {msg.encoding!r} not supported (mono8, bgr8, rgb8, mono16)")
-    item = np.dtype(dtype).itemsize
-    need = msg.height * msg.width * channels * item
-    row_bytes = msg.width * channels * item
-    if msg.height == 0 or msg.width == 0 or msg.step < row_bytes or len(msg.data) < msg.step * msg.height:
-        raise InputError(f"image {msg.width}x{msg.height} {enc}: step {msg.step}, {len(msg.data)} bytes (need {need})")
-    rows = np.frombuffer(bytes(msg.data), dtype=np.uint8)[: msg.step * msg.height].reshape(msg.height, msg.step)
-    rows = rows[:, :row_bytes]
-    a = np.ascontiguousarray(rows).view(dtype).reshape(msg.height, msg.width, channels)
-    if enc == "rgb8":
-        a = a[:, :, ::-1]
-    return a[:, :, 0] if channels == 1 else a
 
 
 class SiteSelectorNode(Node):
