@@ -42,7 +42,8 @@ Interface
   speer_sim's sim, which declares its own `scenario` and `seed`), odr_hz (LSM6DSOX code, Hz),
   poll_hz (Hz, core steps: rw), coast_poll_hz (Hz: from the launch pulse to ignition, so the
   ignition waits at most one read; 1 kHz), telemetry_hz, imu_telemetry_hz, gyro_stream_hz, camera_hz (Hz, rw),
-  flight_camera_hz (Hz, from the launch to the landing; 0: camera_hz), camera_look nadir|none (in flight each
+  flight_camera_hz (Hz, from the launch to the landing; 0: camera_hz), camera_look nadir|forward|none and
+  camera_look_depression_deg (in flight each
   frame waits, within a frame period, for the spin phase nearest the look), modem_poll_s (s, rw), health_poll_s (s),
   link_key_file, bot_id, allow_test_key (the committed test key is refused with any real backend unless true),
   link_bind_port, link_ground_host, link_ground_port,
@@ -76,7 +77,7 @@ from speer_bot.drivers.fire_pulse import FirePulse
 from speer_bot.drivers.igniter import IGNITER_BACKENDS, IgniterBackend
 from speer_bot.drivers.imu import IMU_BACKENDS, ImuBackend
 from speer_bot.flight.attitude import AttitudeError, AttitudeEstimator, ErrorModel
-from speer_bot.flight.capture_phase import NADIR, delay_to_look
+from speer_bot.flight.capture_phase import LOOK_NAMES, delay_to_look, look_direction
 from speer_bot.flight.core import CoreConfig, FlightCore
 from speer_bot.flight.flight_loop import FlightLoop, LoopBlock
 from speer_bot.flight.imu_record import FlightImuRecord
@@ -97,11 +98,10 @@ ODR_CHOICES = (12.5, 26.0, 52.0, 104.0, 208.0, 416.0, 833.0, 1660.0, 3330.0, 666
 IN_LAUNCHER = (State.SAFE, State.PLAN_LOADED, State.ARMED)
 FLIGHT_OVER = (State.SAFED, State.SCIENCE)
 IN_FLIGHT = (State.LAUNCHED, State.COAST, State.BURN)  # out of the tube, not yet at rest
-LOOKS = {"nadir": NADIR, "none": None}  # the camera's look directions in flight (launch frame)
 
 
 def _look_check(v: Any) -> str | None:
-    return None if v in LOOKS else f"camera_look {v!r} is not one of {', '.join(sorted(LOOKS))}"
+    return None if v in LOOK_NAMES else f"camera_look {v!r} is not one of {', '.join(LOOK_NAMES)}"
 
 
 def _odr_check(v: Any) -> str | None:
@@ -131,8 +131,11 @@ PARAMS = (
               "a scout images its descent densely and the floor it sits on rarely", min_value=0.0, max_value=30.0,
               read_only=True),
     ParamSpec("camera_look", "nadir", "in flight, each frame waits (up to one frame period) for the spin phase that "
-              "points the camera nearest this launch-frame direction: nadir, or none (on the timer alone)",
-              read_only=True, check=_look_check),
+              "points the camera nearest this launch-frame direction: nadir, forward (down the launch azimuth, "
+              "camera_look_depression_deg below the horizon: a pit's lit floor and the target), or none (on the "
+              "timer alone)", read_only=True, check=_look_check),
+    ParamSpec("camera_look_depression_deg", 70.0, "camera_look forward: the look's angle below the horizon (deg)",
+              min_value=0.0, max_value=90.0, read_only=True),
     ParamSpec("modem_poll_s", 1.0, "modem status query period (s): a fault is seen within about two of these",
               min_value=0.5, max_value=600.0),
     ParamSpec("health_poll_s", 0.2, "device health judgement period (IMU WHO_AM_I due, FIFO counters, modem)",
@@ -715,7 +718,7 @@ class BotNode(Node):
     def _look_delay(self) -> float | None:
         """Seconds to the spin phase that points the camera at `camera_look` within one frame period,
         or None: capture now (not in flight, no attitude, no spin, or the phase is now)."""
-        look = LOOKS.get(str(self.params["camera_look"]))
+        look = look_direction(str(self.params["camera_look"]), float(self.params["camera_look_depression_deg"]))
         if look is None or self.core.state not in IN_FLIGHT:
             return None
         est = self.attitude.latest()
