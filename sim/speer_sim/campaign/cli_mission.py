@@ -69,7 +69,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--descent-time-scale", type=float, default=None, metavar="S",
                    help="sim seconds per wall second from the arm to the touchdown (default --time-scale): the "
                    "sim's bot camera renders in wall time, so e.g. 0.2 gives a scout the frames "
-                   "--bot flight_camera_hz=3 asks for")
+                   "--bot flight_camera_hz=3.0 asks for (a double parameter takes a decimal point, as in ROS)")
     p.add_argument("--drill-delay", type=float, default=1.0, metavar="S",
                    help="sim seconds into its step a fault drill fires (default 1)")
 
