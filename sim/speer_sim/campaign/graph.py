@@ -78,6 +78,7 @@ def start_graph(opts: MissionOptions, procs: Processes) -> None:
         "sequencer.loader_backend": "sim",
         "sequencer.rover_azimuth_rad": azimuth,
         "camera.rate_hz": 0.2,  # the sim render is slow (seconds per frame): one survey image is enough
+        "rangefinder.seed": opts.seed,  # the SF11's noise is the run's, not the same stream in every run
         # the gates' reading is the world's truth, integrated LAUNCHER_SLACK_S behind /clock: the step
         # waits that much longer than on the launcher (config/sequencer.yaml: 1 s)
         "sequencer.timeout_measure_exit_speed_s": 1.0 + 3.0 * LAUNCHER_SLACK_S,
@@ -250,7 +251,9 @@ def restart_launcher(node: Any, ex: Any, procs: Processes, client: Any, timeout_
     from speer_msgs.srv import ArmBot
     from std_srvs.srv import Trigger
 
-    procs.relaunch("launcher")
+    # a restarted unit's noise does not repeat what it measured before the restart
+    seed = next((int(a.split("=", 1)[1]) for a in procs.argv["launcher"] if a.startswith("rangefinder.seed=")), 0)
+    procs.relaunch("launcher", {"rangefinder.seed": seed + 7919})
     deadline = time.monotonic() + timeout_s
     while not client.server_is_ready():
         dead = procs.dead()

@@ -75,9 +75,18 @@ class Processes:
             os.killpg(p.pid, signal.SIGKILL)
         return p.wait(timeout=10.0)
 
-    def relaunch(self, name: str) -> None:
-        """Start a process again with the argv it last had (after end or kill)."""
-        self.start(name, self.argv[name])
+    def relaunch(self, name: str, params: dict[str, Any] | None = None) -> None:
+        """Start a process again with the argv it last had (after end or kill), each `-p key=value`
+        of `params` set anew (added where it was not given)."""
+        argv = list(self.argv[name])
+        for key, value in (params or {}).items():
+            item = f"{key}={value}"
+            at = [i for i in range(1, len(argv)) if argv[i - 1] == "-p" and argv[i].split("=", 1)[0] == key]
+            if at:
+                argv[at[-1]] = item
+            else:
+                argv += ["-p", item]
+        self.start(name, argv)
 
     def end(self, name: str) -> None:
         """Stop one process (SIGINT, then SIGKILL after 10 s)."""
