@@ -118,7 +118,8 @@ def test_a_restarted_sim_rover_reports_the_heading_the_world_was_turned_to(
     world.tick()
     executor.add_node(world)
     rover = SimRover(make_node("sequencer_like"))
-    spin_until(lambda: rover.heading_rad() is not None, 10.0, "the sim rover to hear the world's heading")
-    assert rover.heading_rad() == pytest.approx(-0.1892, abs=1e-9)
+    # the world's state at its construction (heading 0) may arrive first: the rover follows its reports
+    spin_until(lambda: rover.heading_rad() is not None and abs(rover.heading_rad() + 0.1892) < 1e-9, 10.0,
+               "the sim rover to hear the world's turned heading")
     rover.turn_to(-0.05)  # its own command is the newer: reported at once
     assert rover.heading_rad() == pytest.approx(-0.05)

@@ -1,8 +1,8 @@
 """`sim` rover and loader for the sequencer: the world takes the rover's heading
 (EVENT_SET_AZIMUTH, terrain frame) and the bot's loading attitude (EVENT_LOAD_ATTITUDE, x y z w)
-at their stamps. The rover reports its heading: the world's (/sim/launcher_joints rover_heading)
-until it is commanded, then the one commanded, as a rover keeps its heading while the launcher's
-software restarts."""
+at their stamps. The rover reports its heading: the world's (/sim/launcher_joints rover_heading,
+every report) until it is commanded, then the one commanded, as a rover keeps its heading while the
+launcher's software restarts."""
 
 from __future__ import annotations
 
@@ -19,13 +19,17 @@ class SimRover:
     def __init__(self, node: Any) -> None:
         self.events = EventSender(node)
         self._heading_rad: float | None = None
-        self.world = WorldJoints(node, self._adopt)
+        self._commanded = False
+        self.world = WorldJoints(node, self._adopt, every=True)
 
     def _adopt(self, joints: dict[str, tuple[float, float]]) -> None:
-        if self._heading_rad is None:  # a turn commanded before the world answered is the newer
-            self._heading_rad = joints.get("rover_heading", (None, 0.0))[0]
+        # the rover's own report, each one the newest, until this launcher commands a turn (that
+        # command is newer than any report still on its way)
+        if not self._commanded and "rover_heading" in joints:
+            self._heading_rad = joints["rover_heading"][0]
 
     def turn_to(self, heading_rad: float) -> None:
+        self._commanded = True
         self._heading_rad = float(heading_rad)
         self.events.send(self.events.types.EVENT_SET_AZIMUTH, [heading_rad])
 

@@ -14,17 +14,19 @@ WAIT_S = 2.0  # with no world publishing its state, a device answers as fresh fr
 
 
 class WorldJoints:
-    """Subscribes the world's joints on `node`; `on_state(joints)` runs on the first message with
-    {name: (position, velocity)}. `heard` says whether the world answered; `waited_out` whether
+    """Subscribes the world's joints on `node`; `on_state(joints)` runs on the first message (with
+    `every`, on each) with {name: (position, velocity)}. `heard` says whether the world answered; `waited_out` whether
     WAIT_S passed with no world publishing its state at all (then the backend starts as fresh from
     power-up). While a world publishes, the backend waits for its state however long the node
     takes to spin (a composed launcher builds ten nodes before its executor runs)."""
 
-    def __init__(self, node: Any, on_state: Callable[[dict[str, tuple[float, float]]], None]) -> None:
+    def __init__(self, node: Any, on_state: Callable[[dict[str, tuple[float, float]]], None],
+                 every: bool = False) -> None:
         from rclpy.qos import DurabilityPolicy, QoSProfile
         from sensor_msgs.msg import JointState
 
         self.on_state = on_state
+        self.every = every  # on_state for every message (a device that reports, not one that holds)
         self.node = node
         self.heard = False
         self._deadline = time.monotonic() + WAIT_S
@@ -45,5 +47,5 @@ class WorldJoints:
             joints[str(name)] = (pos, vel)
         first = not self.heard
         self.heard = True
-        if first:  # only the state at start is adopted: afterwards the backend's own model is the truth
+        if first or self.every:  # a holding device adopts the state at start: then its own model is the truth
             self.on_state(joints)
