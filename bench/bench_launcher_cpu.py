@@ -8,6 +8,8 @@
    the launcher's cores over the mission as the mission report reads them from /proc (start-up and
    sim time included), the wall time, the outcome and the touchdown.
 Goals: mission < 0.15 cores at 1x, flight configuration less; loop p99 within 10 % of 20 ms loaded.
+--rt-priority 0 10 (default): the flight configuration at the normal policy and with the executor's
+thread at SCHED_RR 10 (`bringup --rt-priority`, the launcher's systemd unit).
 Writes JSON to --out.
 """
 
@@ -37,7 +39,7 @@ def _hog() -> None:
         pass
 
 
-def flight_child(kind: str, settle_s: float, window_s: float) -> dict[str, Any]:
+def flight_child(kind: str, settle_s: float, window_s: float, rt_priority: int = 0) -> dict[str, Any]:
     """In this (child) process: the composed graph, no sim time, its CPU and the spin loop's periods."""
     import numpy as np
     import rclpy
@@ -58,7 +60,7 @@ def flight_child(kind: str, settle_s: float, window_s: float) -> dict[str, Any]:
         inner()
 
     spin.control_timer.callback = stamped  # before the executor takes the timer
-    ex = ComposedExecutor(nodes, kind, graph.executor_threads)
+    ex = ComposedExecutor(nodes, kind, graph.executor_threads, rt_priority=rt_priority)
     import threading
 
     t = threading.Thread(target=ex.spin, daemon=True)
@@ -70,6 +72,8 @@ def flight_child(kind: str, settle_s: float, window_s: float) -> dict[str, Any]:
     periods_ms = np.diff(np.array(stamps[n0:])) * 1e3
     ex.shutdown(timeout_sec=2.0)
     out = {
+        "rt_priority": rt_priority,
+        "realtime": list(ex.realtime),
         "cores": round((c1 - c0) / (w1 - w0), 3),
         "loop_period_ms": {
             "nominal": round(1e3 / float(spin.params["rate_hz"]), 2),
@@ -87,7 +91,7 @@ def _print_json(d: dict[str, Any]) -> int:
     return 0
 
 
-def flight(kind: str, loaded: bool, settle_s: float, window_s: float) -> dict[str, Any]:
+def flight(kind: str, loaded: bool, settle_s: float, window_s: float, rt_priority: int = 0) -> dict[str, Any]:
     hogs = []
     if loaded:
         for _ in range(max(1, (os.cpu_count() or 2) - 1)):
@@ -96,7 +100,8 @@ def flight(kind: str, loaded: bool, settle_s: float, window_s: float) -> dict[st
             hogs.append(h)
     try:
         proc = subprocess.run([sys.executable, __file__, "--flight-child", kind, "--settle", str(settle_s),
-                               "--window", str(window_s)], capture_output=True, text=True, timeout=300)
+                               "--window", str(window_s), "--rt-priority", str(rt_priority)],
+                              capture_output=True, text=True, timeout=300)
     finally:
         for h in hogs:
             h.terminate()
@@ -146,17 +151,20 @@ def main() -> int:
     ap.add_argument("--time-scale", type=float, nargs="*", default=[1.0], help="mission time scales (1 = real time)")
     ap.add_argument("--no-mission", action="store_true")
     ap.add_argument("--flight-child", default="", help=argparse.SUPPRESS)
+    ap.add_argument("--rt-priority", type=int, nargs="*", default=[0, 10],
+                    help="flight configuration: the executor thread's SCHED_RR priorities to measure (0: normal)")
     a = ap.parse_args()
     from speer_common.ros_env import isolate
 
     isolate()
     if a.flight_child:
-        flight_child(a.flight_child, a.settle, a.window)
+        flight_child(a.flight_child, a.settle, a.window, a.rt_priority[0] if a.rt_priority else 0)
         return 0
     out: dict[str, Any] = {"flight": {}, "mission": {}}
     for kind in a.executors:
-        out["flight"][kind] = {state: flight(kind, state == "loaded", a.settle, a.window)
-                               for state in ("quiet", "loaded")}
+        out["flight"][kind] = {(state if prio == 0 else f"{state}_rr{prio}"): flight(
+            kind, state == "loaded", a.settle, a.window, prio)
+            for prio in a.rt_priority for state in ("quiet", "loaded")}
         print(f"[bench] flight {kind}: {out['flight'][kind]}", file=sys.stderr, flush=True)
     if not a.no_mission:
         for kind in a.executors:

@@ -140,12 +140,18 @@ class ComposedExecutor:
     `threads` on one MultiThreadedExecutor of `threads`. spin() returns after request_stop() (a
     moment's drain, then the executor shut down), shutdown() or the context's shutdown."""
 
-    def __init__(self, nodes: Sequence[Any], kind: str = "events", threads: int = 8, context: Any = None) -> None:
+    def __init__(self, nodes: Sequence[Any], kind: str = "events", threads: int = 8, context: Any = None,
+                 rt_priority: int = 0) -> None:
         import rclpy
 
         if kind not in EXECUTORS:
             raise ValueError(f"executor {kind!r} is not one of {', '.join(EXECUTORS)}")
         self.kind = kind
+        # > 0: the spinning thread asks SCHED_RR at this priority (its timers are the 50 Hz loops);
+        # threads it starts (the mission, the site ranking, sim renders) begin at SCHED_OTHER
+        self.rt_priority = int(rt_priority)
+        self.realtime: tuple[bool, str] = (False, "not asked")
+        self.on_realtime: Callable[[bool, str], None] | None = None  # told what the spinning thread got
         self._context = context if context is not None else rclpy.get_default_context()
         self._stopped = threading.Event()
         self.lot = CoroutineLot()
@@ -168,6 +174,12 @@ class ComposedExecutor:
         # spin_once in a loop, never the executors' spin(): each return is where the parked
         # coroutines step and the process's signal handlers (Python, main thread) get to run, and
         # a stop is seen (rclpy's Executor.shutdown from another thread could leave spin() waiting)
+        if self.rt_priority > 0:
+            from speer_common.rt_sched import set_realtime
+
+            self.realtime = set_realtime(self.rt_priority, "rr", reset_on_fork=True)
+            if self.on_realtime is not None:
+                self.on_realtime(*self.realtime)
         while not self._stopped.is_set() and self._context.ok():
             self._spin_once(SPIN_ONCE_S)
         if self._context.ok():

@@ -29,6 +29,10 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+from speer_common import rt_sched
+from speer_common.rt_sched import limit_text as _limit_text
+from speer_common.rt_sched import set_other as set_other  # the bot's worker threads after the window
+
 MCL_CURRENT = 1  # <sys/mman.h>, asm-generic (x86, arm, arm64)
 MCL_FUTURE = 2
 MCL_ONFAULT = 4  # Linux >= 4.4: lock pages as they are touched, not every page of every mapping now
@@ -54,44 +58,9 @@ class RtStatus:
         return out
 
 
-def _limit_text(which: int) -> str:
-    soft, hard = resource.getrlimit(which)
-
-    def fmt(v: int) -> str:
-        return "unlimited" if v == resource.RLIM_INFINITY else str(v)
-
-    return f"soft {fmt(soft)}, hard {fmt(hard)}"
-
-
 def set_fifo(priority: int = DEFAULT_PRIORITY) -> tuple[bool, str]:
     """SCHED_FIFO at `priority` for the calling thread: (obtained, why or what)."""
-    if not hasattr(os, "sched_setscheduler") or not hasattr(os, "SCHED_FIFO"):
-        return False, "os.sched_setscheduler / SCHED_FIFO not available on this platform"
-    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
-    if not lo <= priority <= hi:
-        return False, f"priority {priority} outside SCHED_FIFO's {lo}..{hi}"
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except PermissionError:
-        return False, (f"EPERM: no CAP_SYS_NICE and RLIMIT_RTPRIO ({_limit_text(resource.RLIMIT_RTPRIO)}) below "
-                       f"{priority} (systemd: LimitRTPRIO=)")
-    except OSError as exc:
-        return False, f"{errno.errorcode.get(exc.errno or 0, exc.errno)}: {exc.strerror}"
-    got = os.sched_getscheduler(0)
-    if got != os.SCHED_FIFO:
-        return False, f"sched_setscheduler returned but the policy reads {got}"
-    return True, f"SCHED_FIFO priority {os.sched_getparam(0).sched_priority}"
-
-
-def set_other() -> tuple[bool, str]:
-    """Back to SCHED_OTHER for the calling thread (a worker thread reused after the window)."""
-    if not hasattr(os, "sched_setscheduler"):
-        return False, "os.sched_setscheduler not available"
-    try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    except OSError as exc:
-        return False, f"{errno.errorcode.get(exc.errno or 0, exc.errno)}: {exc.strerror}"
-    return True, "SCHED_OTHER"
+    return rt_sched.set_realtime(priority, "fifo")
 
 
 def lock_memory() -> tuple[bool, str]:

@@ -35,6 +35,10 @@ START_LIMIT_BURST = 5  # a configuration error (exit 2) stops retrying after 5 s
 # UNCONFIRMED: the priority the bot's flight loop requests is not in this tree yet; the limit must be
 # at least that priority (a request above it fails with EPERM) and stays below the kernel's threads (99)
 BOT_RTPRIO_LIMIT = 80
+# the composed launcher's executor thread (its timers: the 50 Hz loops) at SCHED_RR: with a CPU hog on
+# the other core the loop period's p99 was 27 ms at the normal policy, 24 ms at nice -10, 20.5 ms at
+# SCHED_RR 10 (bench/bench_launcher_cpu.py); below the bot's and the kernel's threaded IRQs (50)
+LAUNCHER_RT_PRIORITY = 10
 
 # the launcher on its real devices, by their udev names (udev.py): bringup.yaml keeps the sim
 # backends (make sim, the tests); a bench override is a drop-in (`systemctl edit speer-launcher`)
@@ -87,7 +91,8 @@ def node_arguments(role: Role) -> list[str]:
     bot's ground host, which bash expands from the environment file)."""
     if role.name == "launcher":
         args = [f"-b {node}={backend}" for node, backend in LAUNCHER_BACKENDS.items()]
-        return args + [f"-p {key}={value}" for key, value in LAUNCHER_PARAMS.items()]
+        return [*args, *(f"-p {key}={value}" for key, value in LAUNCHER_PARAMS.items()),
+                f"--rt-priority {LAUNCHER_RT_PRIORITY}"]
     args = ["--ros-args", "-r", f"__ns:={BOT_NAMESPACE}"]
     for key, value in BOT_PARAMS.items():
         args += ["-p", f"{key}:={value}"]
@@ -141,6 +146,11 @@ def unit_text(role: Role, user: str, package_prefix: str, workspace_setup: str, 
                                f"{STOP_MARGIN_S:g} s for each node's own safing" if role.name == "launcher"
                                else "the bot's igniter safing, disarm and thread joins, with margin"),
     ]
+    if role.name == "launcher":
+        lines += [
+            "# the executor thread requests SCHED_RR itself (bringup --rt-priority); only the limit is granted here",
+            f"LimitRTPRIO={LAUNCHER_RT_PRIORITY}",
+        ]
     if role.name == "bot":
         lines += [
             "# the flight loop thread requests SCHED_FIFO itself; only the limits are granted here",

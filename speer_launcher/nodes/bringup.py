@@ -2,7 +2,7 @@
 or as separate processes (`--separate`), as `ros2 launch` would start it.
 
     ros2 run speer bringup [--config FILE] [-b NODE=BACKEND ...] [--use-sim-time] [--separate]
-                           [--executor events|threads]
+                           [--executor events|threads] [--rt-priority N]
 
 Composed: every node in one process on the graph's `executor`
 (speer_common/composed_executor.py): `events` (default), rclpy's EventsExecutor (the sequencer's
@@ -56,6 +56,10 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     ap.add_argument("--separate", action="store_true", help="one process per node instead of one composed process")
     ap.add_argument("--executor", choices=EXECUTORS, default=None,
                     help="composed: override the bring-up file's executor (events | threads)")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                    help="composed: the executor's thread (every timer: the 50 Hz loops) at SCHED_RR N, the threads it "
+                    "starts at SCHED_OTHER; 0 (default): the normal policy. Needs CAP_SYS_NICE or LimitRTPRIO >= N "
+                    "(bin/speer install's launcher unit grants it); refused, the graph runs on with a WARN")
     return ap.parse_args(list(argv))
 
 
@@ -137,7 +141,7 @@ def share_clock(nodes: Sequence[Any]) -> int:
     return removed
 
 
-def run_composed(graph: Graph, use_sim_time: bool) -> int:
+def run_composed(graph: Graph, use_sim_time: bool, rt_priority: int = 0) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
@@ -149,7 +153,13 @@ def run_composed(graph: Graph, use_sim_time: bool) -> int:
     nodes: list[Any] = []
     try:
         nodes = compose(graph, use_sim_time)
-        executor = ComposedExecutor(nodes, graph.executor, graph.executor_threads)
+        executor = ComposedExecutor(nodes, graph.executor, graph.executor_threads, rt_priority=rt_priority)
+
+        def said(ok: bool, why: str) -> None:
+            level = "" if ok else "WARN: executor thread not real-time: "
+            print(f"bringup: {level}{why}", file=sys.stderr, flush=True)
+
+        executor.on_realtime = said
         shutdown_guard(nodes, executor, on_stop=executor.request_stop).install()
         heap.start_trimmer()  # the composed process returns its bursts of temporaries
         print(
@@ -249,4 +259,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GraphError as exc:
         print(f"bringup: {exc}", file=sys.stderr)
         return 2
-    return run_separate(graph, args.use_sim_time) if args.separate else run_composed(graph, args.use_sim_time)
+    if args.separate:
+        return run_separate(graph, args.use_sim_time)
+    return run_composed(graph, args.use_sim_time, args.rt_priority)

@@ -143,3 +143,48 @@ def test_coroutine_service_and_action_answer_on_the_events_executor_without_spin
         server.destroy_node()
         client.destroy_node()
     assert not spinner.is_alive()
+
+
+def test_the_executor_thread_runs_round_robin_and_the_threads_it_starts_do_not(ros_context: Any) -> None:
+    """rt_priority: the spinning thread asks SCHED_RR (its timers are the 50 Hz loops); a worker it
+    starts (run_in_thread: the mission, the site ranking) begins at SCHED_OTHER. Where the system
+    refuses (no CAP_SYS_NICE, no LimitRTPRIO) the executor says why and spins on at the normal policy."""
+    import os
+
+    from rclpy.node import Node
+
+    from speer_common.composed_executor import run_in_thread
+
+    node = Node("composed_rt", context=ros_context)
+    seen: dict[str, int] = {}
+    told: list[tuple[bool, str]] = []
+
+    def policy() -> int:
+        return os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
+
+    def tick() -> None:
+        if "timer" not in seen:
+            seen["timer"] = policy()
+            run_in_thread(node, lambda: seen.setdefault("worker", policy()), name="rt_probe")
+
+    node.create_timer(0.05, tick)
+    composed = ComposedExecutor([node], "events", context=ros_context, rt_priority=5)
+    composed.on_realtime = lambda ok, why: told.append((ok, why))
+    spinner = threading.Thread(target=composed.spin, daemon=True)
+    spinner.start()
+    try:
+        deadline = time.monotonic() + 5.0
+        while "worker" not in seen and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert "worker" in seen, seen
+        assert told == [composed.realtime], told
+        ok, why = composed.realtime
+        if ok:
+            assert why == "SCHED_RR priority 5" and seen["timer"] == os.SCHED_RR
+        else:  # refused: said with the limit to grant, and the loops run at the normal policy
+            assert "LimitRTPRIO" in why or "not available" in why, why
+            assert seen["timer"] == os.SCHED_OTHER
+        assert seen["worker"] == os.SCHED_OTHER  # a worker never inherits the loops' priority
+    finally:
+        composed.shutdown(timeout_sec=2.0)
+        node.destroy_node()

@@ -69,8 +69,11 @@ def test_launcher_files_under_root(root: Path, workspace: Path, capsys: pytest.C
     for node, backend in units.LAUNCHER_BACKENDS.items():
         assert f"-b {node}={backend}" in exec_start
     assert "-p ground_link.key_file=/etc/speer/link.key" in exec_start
-    # the real-time limits are the bot's flight loop's, not the launcher's
-    assert "LimitRTPRIO" not in unit and "LimitMEMLOCK" not in unit and "CPUSchedulingPolicy" not in unit
+    # the executor thread asks SCHED_RR itself (its timers are the 50 Hz loops): the unit grants the
+    # limit and no more (no policy for the whole process, no locked memory: that is the bot's flight loop)
+    assert f"--rt-priority {units.LAUNCHER_RT_PRIORITY}" in exec_start
+    assert f"LimitRTPRIO={units.LAUNCHER_RT_PRIORITY}" in unit.splitlines()
+    assert "LimitMEMLOCK" not in unit and "CPUSchedulingPolicy" not in unit
 
     rules = (root / "etc/udev/rules.d/99-speer.rules").read_text()
     maestro = next(ln for ln in rules.splitlines() if 'SYMLINK+="speer/maestro"' in ln)
