@@ -153,6 +153,13 @@ class GroundLinkNode(Node):
         self.pub_imu_raw = self.create_publisher(Imu, "/bot/imu_raw", 100)
         self.clock_map = ClockMap(window_s=float(p["clock_window_s"]))
         self.pub_image = self.create_publisher(Image, "/bot/image", 5)
+        self._msg_telemetry = BotTelemetry()
+        self._msg_telemetry.header.frame_id = "bot"
+        self._msg_no_flight, self._msg_no_imu = BotFlightState(), Imu()  # the defaults, never written
+        self._no_registration = self._msg_telemetry.registration_status
+        self._msg_imu_rate = self._imu(RateSample(0.0, (0.0, 0.0, 0.0)), self._msg_no_imu.header.stamp)
+        self._msg_imu_raw = self._imu(ImuSample(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), self._msg_no_imu.header.stamp)
+        self._flight_cache: tuple[StateReport, BotFlightState] | None = None
         # The service callbacks are coroutines that await the ack the poll timer delivers: they must
         # not share the timer's mutually exclusive group, or the timer never runs while they wait.
         commands = ReentrantCallbackGroup()
@@ -195,13 +202,15 @@ class GroundLinkNode(Node):
             self._file(f)
 
     def _publish(self, r: Received) -> None:
+        # One message object per kind, refilled for every packet (publish serialises before it
+        # returns): building a BotTelemetry, an Imu and a BotFlightState per packet, their
+        # covariance arrays and nested defaults, was most of this node's CPU at the IMU rate.
         now = self.get_clock().now()
         stamp = now.to_msg()
         if r.live:  # a repaired packet's arrival says nothing about the link's latency
             self.clock_map.observe(float(r.payload.bot_time_s), now.nanoseconds * 1e-9)
-        msg = BotTelemetry()
+        msg = self._msg_telemetry
         msg.header.stamp = stamp
-        msg.header.frame_id = "bot"
         msg.apid, msg.sequence_count = r.apid, r.seq_count
         msg.packets_lost = self.link.missing(r.apid)
         msg.bot_time_s = float(r.payload.bot_time_s)
@@ -210,14 +219,19 @@ class GroundLinkNode(Node):
             self._check_orphan_arm(r.payload)
         state = r.payload if isinstance(r.payload, StateReport) else self.latest_state
         if state is not None:
-            msg.flight = self._flight(state, stamp)
+            msg.flight = self._flight_of(state, stamp)
             msg.battery_voltage_v = _finite(state.battery_voltage_v)
             msg.rssi_dbm = _finite(state.rssi_dbm)
             msg.registration_status = state.registration_status
         else:
+            msg.flight = self._msg_no_flight
+            msg.battery_voltage_v = 0.0
             msg.rssi_dbm = math.nan
+            msg.registration_status = self._no_registration
         if isinstance(r.payload, ImuSample | RateSample):
-            msg.imu = self._imu(r.payload, self._measured_stamp(float(r.payload.bot_time_s), stamp))
+            msg.imu = self._imu_into(r.payload, self._measured_stamp(float(r.payload.bot_time_s), stamp))
+        else:
+            msg.imu = self._msg_no_imu
         self.pub_telemetry.publish(msg)
         if r.live and isinstance(r.payload, StateReport):
             self.pub_state.publish(msg.flight)
@@ -225,6 +239,26 @@ class GroundLinkNode(Node):
             self.pub_imu.publish(msg.imu)
         elif r.live and isinstance(r.payload, ImuSample):
             self.pub_imu_raw.publish(msg.imu)
+
+    def _flight_of(self, s: StateReport, stamp: Any) -> BotFlightState:
+        """The flight message of state report s, built once per report (most packets carry the
+        latest state again) and stamped with this packet's receive time."""
+        if self._flight_cache is None or self._flight_cache[0] is not s:
+            self._flight_cache = (s, self._flight(s, stamp))
+        m = self._flight_cache[1]
+        m.header.stamp = stamp
+        return m
+
+    def _imu_into(self, s: ImuSample | RateSample, stamp: Any) -> Imu:
+        """_imu's message, filled into this node's one message of that kind."""
+        m = self._msg_imu_raw if isinstance(s, ImuSample) else self._msg_imu_rate
+        m.header.stamp = stamp
+        w = m.angular_velocity
+        w.x, w.y, w.z = (float(v) for v in s.gyro_radps)
+        if isinstance(s, ImuSample):
+            a = m.linear_acceleration
+            a.x, a.y, a.z = (float(v) for v in s.accel_mps2)
+        return m
 
     def _report_key(self) -> None:
         h = self.diagnostics.health
