@@ -154,6 +154,9 @@ class ComposedExecutor:
         self.on_realtime: Callable[[bool, str], None] | None = None  # told what the spinning thread got
         self._context = context if context is not None else rclpy.get_default_context()
         self._stopped = threading.Event()
+        self._spun = threading.Event()  # set when spin() has shut the executor down and returned
+        self._spinner: threading.Thread | None = None
+        self._at_once = False  # shutdown(): no drain
         self.lot = CoroutineLot()
         self.executor: Any
         if kind == "events":
@@ -180,13 +183,18 @@ class ComposedExecutor:
             self.realtime = set_realtime(self.rt_priority, "rr", reset_on_fork=True)
             if self.on_realtime is not None:
                 self.on_realtime(*self.realtime)
-        while not self._stopped.is_set() and self._context.ok():
-            self._spin_once(SPIN_ONCE_S)
-        if self._context.ok():
-            from speer_common.node_main import drain
+        self._spinner = threading.current_thread()
+        self._spun.clear()
+        try:
+            while not self._stopped.is_set() and self._context.ok():
+                self._spin_once(SPIN_ONCE_S)
+            if self._context.ok() and not self._at_once:
+                from speer_common.node_main import drain
 
-            drain(self._spin_once)
-        self.executor.shutdown(timeout_sec=1.0)
+                drain(self._spin_once)
+            self.executor.shutdown(timeout_sec=1.0)
+        finally:
+            self._spun.set()
 
     def _spin_once(self, timeout_sec: float) -> None:
         self.executor.spin_once(timeout_sec=timeout_sec)
@@ -204,6 +212,14 @@ class ComposedExecutor:
         self.executor.wake()
 
     def shutdown(self, timeout_sec: float | None = None) -> bool:
-        """Stop at once (no drain); True when the executor stopped within timeout_sec."""
+        """Stop at once (no drain); True when the executor stopped within timeout_sec. While another
+        thread spins, that thread shuts the executor down as its loop ends: the EventsExecutor's
+        shutdown from a second thread in the middle of a spin_once tore its entity table
+        ("Couldn't find sub-entities entry for removed Waitable", a fatal error at times)."""
+        self._at_once = True
         self._stopped.set()
+        spinner = self._spinner
+        if spinner is not None and spinner is not threading.current_thread() and spinner.is_alive():
+            self.executor.wake()
+            return self._spun.wait(timeout_sec)
         return bool(self.executor.shutdown(timeout_sec=timeout_sec))
