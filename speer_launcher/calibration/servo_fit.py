@@ -1,5 +1,6 @@
 """A servo's angle table from measured (pulse, angle) pairs (pure): the aim node's
-`<servo>_cal_angle_rad` / `<servo>_cal_pulse_s`, which it interpolates linearly and refuses outside.
+`<servo>_cal_angle_rad` / `<servo>_cal_pulse_s`, which it interpolates linearly and refuses outside;
+for the latch, which the aim node holds at one of two pulses, those two pulses (latch_patch_yaml).
 
 Each commanded pulse may be measured several times (an inclinometer on the tube, approached from
 both sides): the table's point is the mean angle at that pulse, the spread at it is the servo's
@@ -91,3 +92,25 @@ def patch_yaml(t: ServoTable, servo: str, source: str) -> str:
             f"pulse {math.degrees(t.worst_spread_rad):.2f} deg,\n# largest departure from a straight line "
             f"{math.degrees(t.linear_residual_rad):.2f} deg\n"
             f"aim:\n  ros__parameters:\n    {servo}_cal_angle_rad: [{ang}]\n    {servo}_cal_pulse_s: [{pul}]\n")
+
+
+def pulse_at(t: ServoTable, angle_rad: float) -> float:
+    """The table's pulse for an angle inside it (linear between its points, as the aim node reads
+    it); InputError outside the measured span (the table is not extrapolated)."""
+    lo, hi = float(t.angle_rad[0]), float(t.angle_rad[-1])
+    if not (math.isfinite(angle_rad) and lo <= angle_rad <= hi):
+        raise InputError(f"angle {math.degrees(angle_rad):.2f} deg outside the measured {math.degrees(lo):.2f}.."
+                         f"{math.degrees(hi):.2f} deg: measure the servo over it")
+    return float(np.interp(angle_rad, t.angle_rad, t.pulse_s))
+
+
+def latch_patch_yaml(t: ServoTable, closed_rad: float, open_rad: float, source: str) -> str:
+    """The latch's two pulses (the aim node holds the latch at one of them, it has no table): the
+    pulse of the mechanism's closed and open angles on the measured table."""
+    closed, opened = pulse_at(t, closed_rad), pulse_at(t, open_rad)
+    if abs(closed - opened) < 50e-6:
+        raise InputError(f"closed and open are {abs(closed - opened) * 1e6:.0f} us apart: the latch would barely move")
+    return (f"# speer calibrate servo latch: {t.rows} measurements from {source}\n"
+            f"# review, then copy into config/aim.yaml (aim.ros__parameters): closed at "
+            f"{math.degrees(closed_rad):.2f} deg, open at {math.degrees(open_rad):.2f} deg on the measured table\n"
+            f"aim:\n  ros__parameters:\n    latch_closed_pulse_s: {closed:.6f}\n    latch_open_pulse_s: {opened:.6f}\n")

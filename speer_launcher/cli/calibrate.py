@@ -61,7 +61,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     h.add_argument("--patch", default=None, help="write the reviewed YAML patch here (not inside config/)")
     h.add_argument("--json", action="store_true")
     v = sub.add_parser("servo", help="an aim servo's angle table from measured pulse/angle pairs")
-    v.add_argument("servo", choices=("elevation", "tilt"), help="the table to fit (config/aim.yaml)")
+    v.add_argument("servo", choices=("elevation", "tilt", "latch"), help="the table to fit (config/aim.yaml); "
+                   "latch: its closed and open pulses (--closed-deg, --open-deg) from the measured table")
+    v.add_argument("--closed-deg", type=float, default=None, help="latch: the arm's angle that holds the bot")
+    v.add_argument("--open-deg", type=float, default=None, help="latch: the arm's angle that releases it")
     v.add_argument("path", nargs="+", help="CSV: pulse_us, angle_deg [, note]; repeat a pulse to measure "
                    "repeatability; or (elevation) mission recordings (.mcap), one launch each at >= 3 elevations: "
                    "the bot's accelerometer at rest in the tube is the inclinometer")
@@ -227,6 +230,17 @@ def run_servo(args: argparse.Namespace) -> int:
                 f"{math.degrees(table.angle_rad[0]):.2f}..{math.degrees(table.angle_rad[-1]):.2f} deg; repeatability "
                 f"{rep if rep is None else round(rep, 3)} deg, worst spread {out['worst_spread_deg']:.2f} deg, off a "
                 f"straight line by up to {out['linear_residual_deg']:.2f} deg")
+        if args.servo == "latch":
+            if args.closed_deg is None or args.open_deg is None:
+                raise InputError("latch: give --closed-deg and --open-deg (the mechanism's holding and releasing "
+                                 "angles)")
+            closed_rad, open_rad = math.radians(args.closed_deg), math.radians(args.open_deg)
+            patch = servo_fit.latch_patch_yaml(table, closed_rad, open_rad, source)
+            closed, opened = servo_fit.pulse_at(table, closed_rad), servo_fit.pulse_at(table, open_rad)
+            extra = {**extra, "latch_closed_pulse_s": closed, "latch_open_pulse_s": opened}
+            detail = [*detail, f"  latch: closed {closed * 1e6:.1f} us ({args.closed_deg:g} deg), open "
+                      f"{opened * 1e6:.1f} us ({args.open_deg:g} deg)"]
+            return patch, {**out, **extra}, [line, *detail]
         return servo_fit.patch_yaml(table, args.servo, source), {**out, **extra}, [line, *detail]
 
     return _report("servo", args, compute)

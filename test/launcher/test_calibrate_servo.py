@@ -83,3 +83,28 @@ def test_the_cli_writes_the_reviewed_patch_and_never_into_config(tmp_path: Path)
     inside = config_dir() / "elev.yaml"
     p = cli("elevation", str(src), "--patch", str(inside))
     assert p.returncode == 2 and "inside config/" in p.stderr and not inside.exists()
+
+
+def test_the_latch_gets_its_two_pulses_from_the_measured_table(tmp_path: Path) -> None:
+    """The latch has no table in the aim node, only a holding and a releasing pulse: they come from
+    the measured table at the mechanism's angles (within 2 us of the linkage's truth), and an angle
+    the readings do not cover, or a missing one, is refused."""
+    src = _readings(tmp_path)
+    patch = tmp_path / "latch.yaml"
+
+    def cli(*a: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "speer_launcher.cli", "calibrate", "servo", "latch", *a],
+                              capture_output=True, text=True, cwd=REPO, timeout=60)
+
+    p = cli(str(src), "--closed-deg", "20", "--open-deg", "70", "--patch", str(patch), "--json")
+    assert p.returncode == 0, p.stderr
+    params = yaml.safe_load(patch.read_text())["aim"]["ros__parameters"]
+    us = np.linspace(1050, 1950, 90001)
+    for key, deg in (("latch_closed_pulse_s", 20.0), ("latch_open_pulse_s", 70.0)):
+        truth_us = float(us[np.argmin(np.abs(_true_angle_deg(us) - deg))])
+        assert abs(params[key] * 1e6 - truth_us) < 2.0, (key, params[key], truth_us)
+    assert json.loads(p.stdout)["latch_open_pulse_s"] == pytest.approx(params["latch_open_pulse_s"], abs=1e-6)
+    far = cli(str(src), "--closed-deg", "5", "--open-deg", "70")
+    assert far.returncode == 2 and "outside the measured" in far.stderr, far.stderr
+    missing = cli(str(src), "--closed-deg", "20")
+    assert missing.returncode == 2 and "--open-deg" in missing.stderr, missing.stderr
