@@ -51,6 +51,7 @@ from speer_msgs.msg import LandingSite
 from speer_msgs.msg import LaunchSolution as LaunchSolutionMsg
 from speer_msgs.srv import SolveLaunch
 
+from speer_common.composed_executor import run_in_thread
 from speer_common.config_files import load_bot, load_launcher, load_scenario_geometry, scenario_path
 from speer_common.diagnostics import DiagnosticsPublisher
 from speer_common.errors import StartupError
@@ -508,8 +509,11 @@ class TrajectorySolverNode(Node):
             f"solves {self.solves}, refusals {self.refusals}, input errors {self.input_errors}, commits {self.commits}"
         )
 
-    def on_solve(self, request: SolveLaunch.Request, response: SolveLaunch.Response) -> SolveLaunch.Response:
-        """A what-if, or with commit the plan for launch: only a feasible committed plan is latched."""
+    async def on_solve(self, request: SolveLaunch.Request, response: SolveLaunch.Response) -> SolveLaunch.Response:
+        """A what-if, or with commit the plan for launch: only a feasible committed plan is latched.
+        The solve runs on a thread of its own: an air plan's angle search takes seconds, and in the
+        composed launcher the other nodes' timers (the Tic's command timeout, the 50 Hz loops) must
+        not wait for it."""
         response.committed = False
         try:
             if request.auto_angle and request.launch_angle_rad != 0.0:
@@ -517,9 +521,9 @@ class TrajectorySolverNode(Node):
                     f"launch_angle_rad {request.launch_angle_rad:g} given with auto_angle true "
                     "(set auto_angle false to fly that angle)"
                 )
-            sol = self.plan(
-                request.site, float(request.launch_angle_rad), request.model, auto_angle=bool(request.auto_angle)
-            )
+            site, angle, model, auto = (request.site, float(request.launch_angle_rad), request.model,
+                                        bool(request.auto_angle))
+            sol = await run_in_thread(self, lambda: self.plan(site, angle, model, auto_angle=auto), name="solve")
         except InputError as exc:
             self.input_errors += 1
             self.diagnostics.health.warn(f"input error: {exc}")
