@@ -25,15 +25,19 @@ import numpy as np
 from speer_bot.flight.attitude import FloatArray, hamilton, quat_exp
 
 NADIR = (0.0, 0.0, -1.0)
-LOOK_NAMES = ("nadir", "forward", "none")  # forward: down the launch azimuth, depression_deg below the horizon
+LOOK_NAMES = ("nadir", "forward", "none")  # forward: depression_deg below the horizon, azimuth_deg off the launch
 MIN_SPIN_RADPS = 1.0  # slower than this, the boresight barely moves within a frame period: take it now
 SAMPLES_PER_TURN = 72  # 5 deg of spin between samples
 
 
-def look_direction(name: str, depression_deg: float = 70.0) -> tuple[float, float, float] | None:
-    """The launch-frame look of a camera_look name: nadir; forward (toward the floor down-range,
-    where a pit's lit floor and the target are while the near wall shades the floor below the bot);
-    none (frames on the timer alone). ValueError for another name or a depression outside 0..90 deg."""
+def look_direction(name: str, depression_deg: float = 70.0,
+                   azimuth_deg: float = 0.0) -> tuple[float, float, float] | None:
+    """The launch-frame look of a camera_look name: nadir; forward (depression_deg below the horizon,
+    azimuth_deg from the launch azimuth, REP 103 counter-clockwise: 0 toward the floor down-range,
+    where a pit's lit floor and the target are while the near wall shades the floor below the bot;
+    +-90 across the coast, where frames along the trajectory have parallax); none (frames on the
+    timer alone). ValueError for another name, a depression outside 0..90 or an azimuth outside
+    -180..180 deg."""
     if name == "none":
         return None
     if name == "nadir":
@@ -42,8 +46,10 @@ def look_direction(name: str, depression_deg: float = 70.0) -> tuple[float, floa
         raise ValueError(f"camera_look {name!r} is not one of {', '.join(LOOK_NAMES)}")
     if not 0.0 <= depression_deg <= 90.0:
         raise ValueError(f"camera_look_depression_deg {depression_deg} outside 0..90")
-    d = math.radians(depression_deg)
-    return (math.cos(d), 0.0, -math.sin(d))
+    if not -180.0 <= azimuth_deg <= 180.0:
+        raise ValueError(f"camera_look_azimuth_deg {azimuth_deg} outside -180..180")
+    d, a = math.radians(depression_deg), math.radians(azimuth_deg)
+    return (math.cos(d) * math.cos(a), math.cos(d) * math.sin(a), -math.sin(d))
 
 
 @dataclass(frozen=True)

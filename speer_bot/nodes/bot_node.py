@@ -42,8 +42,8 @@ Interface
   speer_sim's sim, which declares its own `scenario` and `seed`), odr_hz (LSM6DSOX code, Hz),
   poll_hz (Hz, core steps: rw), coast_poll_hz (Hz: from the launch pulse to ignition, so the
   ignition waits at most one read; 1 kHz), telemetry_hz, imu_telemetry_hz, gyro_stream_hz, camera_hz (Hz, rw),
-  flight_camera_hz (Hz, from the launch to the landing; 0: camera_hz), camera_look nadir|forward|none and
-  camera_look_depression_deg (in flight each
+  flight_camera_hz (Hz, from the launch to the landing; 0: camera_hz), camera_look nadir|forward|none,
+  camera_look_depression_deg and camera_look_azimuth_deg (in flight each
   frame waits, within a frame period, for the spin phase nearest the look), modem_poll_s (s, rw), health_poll_s (s),
   link_key_file, bot_id, allow_test_key (the committed test key is refused with any real backend unless true),
   link_bind_port, link_ground_host, link_ground_port,
@@ -136,6 +136,9 @@ PARAMS = (
               "timer alone)", read_only=True, check=_look_check),
     ParamSpec("camera_look_depression_deg", 70.0, "camera_look forward: the look's angle below the horizon (deg)",
               min_value=0.0, max_value=90.0, read_only=True),
+    ParamSpec("camera_look_azimuth_deg", 0.0, "camera_look forward: the look's azimuth from the launch azimuth "
+              "(deg, counter-clockwise; +-90: across the coast, where frames along it have parallax)",
+              min_value=-180.0, max_value=180.0, read_only=True),
     ParamSpec("modem_poll_s", 1.0, "modem status query period (s): a fault is seen within about two of these",
               min_value=0.5, max_value=600.0),
     ParamSpec("health_poll_s", 0.2, "device health judgement period (IMU WHO_AM_I due, FIFO counters, modem)",
@@ -718,7 +721,8 @@ class BotNode(Node):
     def _look_delay(self) -> float | None:
         """Seconds to the spin phase that points the camera at `camera_look` within one frame period,
         or None: capture now (not in flight, no attitude, no spin, or the phase is now)."""
-        look = look_direction(str(self.params["camera_look"]), float(self.params["camera_look_depression_deg"]))
+        look = look_direction(str(self.params["camera_look"]), float(self.params["camera_look_depression_deg"]),
+                              float(self.params["camera_look_azimuth_deg"]))
         if look is None or self.core.state not in IN_FLIGHT:
             return None
         est = self.attitude.latest()

@@ -20,10 +20,11 @@ def _wxyz(r: Rotation) -> list[float]:
     return [float(w), float(x), float(y), float(z)]
 
 
-@pytest.mark.parametrize("look_name", ["nadir", "forward"])
+@pytest.mark.parametrize("look_name", ["nadir", "forward", "across"])
 @pytest.mark.parametrize("seed", range(6))
 def test_the_delay_is_the_turns_closest_approach_to_the_look(seed: int, look_name: str) -> None:
-    look = np.array(look_direction(look_name, 70.0))
+    look = np.array(look_direction(look_name if look_name != "across" else "forward", 55.0 if look_name == "across"
+                                   else 70.0, -90.0 if look_name == "across" else 0.0))
     rng = np.random.default_rng(seed)
     q0 = Rotation.random(random_state=seed)
     # the wheels' spin about a body axis tilted from the boresight (the coning angle)
@@ -49,6 +50,11 @@ def test_the_look_names() -> None:
     assert fx == pytest.approx(math.cos(math.radians(70.0))) and fy == 0.0 and fz == pytest.approx(-math.sin(
         math.radians(70.0)))
     assert look_direction("forward", 90.0) == pytest.approx(NADIR)
+    rx, ry, rz = look_direction("forward", 60.0, -90.0)  # type: ignore[misc]
+    assert rx == pytest.approx(0.0, abs=1e-12) and ry == pytest.approx(-0.5) and rz == pytest.approx(
+        -math.sin(math.radians(60.0)))  # to the right of the launch azimuth (REP 103: -y)
+    with pytest.raises(ValueError, match="azimuth"):
+        look_direction("forward", 60.0, 200.0)
     with pytest.raises(ValueError, match="not one of"):
         look_direction("sideways")
     with pytest.raises(ValueError, match=r"outside 0\.\.90"):
