@@ -251,14 +251,7 @@ class GroundLinkNode(Node):
 
     def _imu_into(self, s: ImuSample | RateSample, stamp: Any) -> Imu:
         """_imu's message, filled into this node's one message of that kind."""
-        m = self._msg_imu_raw if isinstance(s, ImuSample) else self._msg_imu_rate
-        m.header.stamp = stamp
-        w = m.angular_velocity
-        w.x, w.y, w.z = (float(v) for v in s.gyro_radps)
-        if isinstance(s, ImuSample):
-            a = m.linear_acceleration
-            a.x, a.y, a.z = (float(v) for v in s.accel_mps2)
-        return m
+        return self._fill_imu(self._msg_imu_raw if isinstance(s, ImuSample) else self._msg_imu_rate, s, stamp)
 
     def _report_key(self) -> None:
         h = self.diagnostics.health
@@ -305,18 +298,24 @@ class GroundLinkNode(Node):
         m.transition_reason = s.transition_reason
         return m
 
-    @staticmethod
-    def _imu(s: ImuSample | RateSample, stamp: Any) -> Imu:
+    @classmethod
+    def _imu(cls, s: ImuSample | RateSample, stamp: Any) -> Imu:
         m = Imu()
-        m.header.stamp = stamp
         m.header.frame_id = "bot"
         m.orientation_covariance[0] = -1.0
-        m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z = (float(v) for v in s.gyro_radps)
+        if not isinstance(s, ImuSample):
+            m.linear_acceleration_covariance[0] = -1.0  # a rate sample carries no acceleration
+        return cls._fill_imu(m, s, stamp)
+
+    @staticmethod
+    def _fill_imu(m: Imu, s: ImuSample | RateSample, stamp: Any) -> Imu:
+        """The sample's stamp, rates and (a raw sample's) acceleration into m; the rest as it was."""
+        m.header.stamp = stamp
+        w = m.angular_velocity
+        w.x, w.y, w.z = (float(v) for v in s.gyro_radps)
         if isinstance(s, ImuSample):
             a = m.linear_acceleration
             a.x, a.y, a.z = (float(v) for v in s.accel_mps2)
-        else:
-            m.linear_acceleration_covariance[0] = -1.0
         return m
 
     def _file(self, f: ReceivedFile) -> None:
