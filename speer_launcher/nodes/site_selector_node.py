@@ -144,6 +144,7 @@ SITE_SOURCES = ("auto", "camera", "map")
 _REASON_TEXT = "out of sight (measured)"
 _UNSTEADY_TEXT = "unsteady range (measured)"
 _UNPLANNABLE_TEXT = "unplannable (solver)"
+MEASURE_ANSWER_SLACK_S = 5.0  # beyond the measurement's own timeout: the head's pointing and the reply
 
 
 def sun_direction(azimuth_deg: float, elevation_deg: float) -> np.ndarray | None:
@@ -184,9 +185,9 @@ class SiteSelectorNode(Node):
         super().__init__("site_selector", **kwargs)
         from sensor_msgs.msg import CameraInfo, Image
         from speer_msgs.msg import LandingSite
-        from speer_msgs.srv import MeasureRange, SelectSite
+        from speer_msgs.srv import MeasureRange, SelectSite, SolveLaunch
 
-        self._LandingSite, self._MeasureRange = LandingSite, MeasureRange
+        self._LandingSite, self._MeasureRange, self._SolveLaunch = LandingSite, MeasureRange, SolveLaunch
         self.params = p = declare(self, SPECS)
         try:
             self.head: SensorHead = load_sensor_head(str(p["sensor_head_config"]) or None)
@@ -231,9 +232,6 @@ class SiteSelectorNode(Node):
         # the service awaits the rangefinder: it sits in its own group so that the client's answers
         # and the image subscriptions (default group) keep being served meanwhile
         self.measure_client = self.create_client(MeasureRange, str(p["rangefinder_service"]))
-        from speer_msgs.srv import SolveLaunch
-
-        self._SolveLaunch = SolveLaunch
         self.solve_client = self.create_client(SolveLaunch, str(p["solver_service"]))
         self.create_service(SelectSite, "~/select_site", self.on_select_site,
                             callback_group=MutuallyExclusiveCallbackGroup())
@@ -490,9 +488,11 @@ class SiteSelectorNode(Node):
         req = self._MeasureRange.Request(
             samples=int(self.params["measure_samples"]), timeout_s=float(self.params["measure_timeout_s"]),
             point=True, azimuth_rad=c.azimuth_rad, elevation_rad=c.elevation_rad, expected_range_m=c.range_m)
-        res = await self.measure_client.call_async(req)
+        # the rangefinder answers within the request's timeout_s; a dead one must not hold the selection
+        wait_s = float(self.params["measure_timeout_s"]) + MEASURE_ANSWER_SLACK_S
+        res = await call_with_timeout(self, self.measure_client, req, wait_s)
         if res is None:
-            return None, "rangefinder gave no answer"
+            return None, f"rangefinder gave no answer in {wait_s:g} s"
         if not res.success and "blocked" not in res.message:
             return None, f"rangefinder: {res.message}"
         return res, ""

@@ -5,6 +5,7 @@ cast, landing_site is published; bad inputs are answered with reasons and the no
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -148,3 +149,25 @@ def test_selector_without_rangefinder_or_with_bad_camera_info_says_why(
     sel.params["check_reachable"] = False
     res = _call(peer, spin_until, SelectSite, "/lonely/site_selector/select_site", SelectSite.Request())
     assert not res.success and "rangefinder unavailable" in res.message
+    # a rangefinder that takes the request and never answers (hung, or died mid-call) holds nothing:
+    # the selection gives up after the measurement's timeout and its slack, saying so
+    from rclpy.parameter import Parameter
+    from rclpy.task import Future
+    from speer_msgs.srv import MeasureRange
+
+    never: Future = Future()
+
+    async def hung(_req: Any, _resp: Any) -> Any:
+        return await never
+
+    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+
+    # its own group: the parked callback must not hold the peer's client that waits for the selection
+    peer.create_service(MeasureRange, "/lonely/rangefinder/measure", hung,
+                        callback_group=MutuallyExclusiveCallbackGroup())
+    sel.set_parameters([Parameter("measure_timeout_s", value=0.5)])
+    spin_until(sel.measure_client.service_is_ready, 10.0, "the hung rangefinder's service")
+    t0 = time.monotonic()
+    res = _call(peer, spin_until, SelectSite, "/lonely/site_selector/select_site", SelectSite.Request(), 30.0)
+    assert not res.success and "rangefinder gave no answer in 5.5 s" in res.message, res.message
+    assert time.monotonic() - t0 < 20.0
