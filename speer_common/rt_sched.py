@@ -5,9 +5,9 @@ Shared by the bot's ignition thread (SCHED_FIFO) and the composed launcher's exe
 p99 to 27 ms at the normal policy, 24 ms at nice -10, 20.5 ms at SCHED_RR 10). Nothing here raises
 for lack of permission: each call returns what it obtained and why not, for the caller's WARN.
 `os.sched_setscheduler(0, ...)`: on Linux pid 0 is the calling thread, not the process
-(sched_setscheduler(2), NOTES), and a thread started later inherits its creator's policy: a worker
-that must not run real-time calls set_other() first. EPERM without CAP_SYS_NICE or an RLIMIT_RTPRIO
-at least the priority (systemd: LimitRTPRIO=).
+(sched_setscheduler(2), NOTES). A thread started later inherits its creator's policy unless that
+creator asked reset_on_fork; otherwise a worker that must not run real-time calls set_other().
+EPERM without CAP_SYS_NICE or an RLIMIT_RTPRIO at least the priority (systemd: LimitRTPRIO=).
 """
 
 from __future__ import annotations
@@ -57,14 +57,6 @@ def set_realtime(priority: int, policy: str = "fifo", reset_on_fork: bool = Fals
     return True, f"{name} priority {os.sched_getparam(0).sched_priority}"
 
 
-def is_realtime() -> bool:
-    """Whether the calling thread runs SCHED_FIFO or SCHED_RR."""
-    if not hasattr(os, "sched_getscheduler"):
-        return False
-    policy = os.sched_getscheduler(0) & ~getattr(os, "SCHED_RESET_ON_FORK", 0)
-    return policy in {getattr(os, n) for n in POLICIES.values() if hasattr(os, n)}
-
-
 def set_other() -> tuple[bool, str]:
     """Back to SCHED_OTHER for the calling thread (a worker thread reused after the window)."""
     if not hasattr(os, "sched_setscheduler"):
@@ -74,5 +66,3 @@ def set_other() -> tuple[bool, str]:
     except OSError as exc:
         return False, f"{errno.errorcode.get(exc.errno or 0, exc.errno)}: {exc.strerror}"
     return True, "SCHED_OTHER"
-
-

@@ -258,6 +258,9 @@ class BotNode(Node):
         self.timer_telemetry = self.create_timer(1.0 / float(p["telemetry_hz"]), self.on_telemetry)
         self.timer_camera = self.create_timer(1.0 / max(float(p["camera_hz"]), 0.01), self.on_camera)
         self._last_rate = np.full(3, np.nan)  # the latest bias-corrected body rate (the look phase's spin)
+        # the flight frames' look, launch frame (its parameters are read-only: fixed for the node's life)
+        self._look = look_direction(str(p["camera_look"]), float(p["camera_look_depression_deg"]),
+                                    float(p["camera_look_azimuth_deg"]))
         self.timer_look = self.create_timer(1.0, self._on_look)  # one-shot: a capture at its spin phase
         self.timer_look.cancel()
         self._look_pending = False
@@ -721,8 +724,7 @@ class BotNode(Node):
     def _look_delay(self) -> float | None:
         """Seconds to the spin phase that points the camera at `camera_look` within one frame period,
         or None: capture now (not in flight, no attitude, no spin, or the phase is now)."""
-        look = look_direction(str(self.params["camera_look"]), float(self.params["camera_look_depression_deg"]),
-                              float(self.params["camera_look_azimuth_deg"]))
+        look = self._look
         if look is None or self.core.state not in IN_FLIGHT:
             return None
         est = self.attitude.latest()

@@ -138,9 +138,10 @@ def rest_window_from_recording(path: str | Path) -> RestWindow:
         raise InputError(f"{path}: the elevation servo was not settled through the rest window ({t0:.2f}..{t1:.2f} s)")
     pulses = {round(float(m.elevation_servo_pulse_s), 9) for m in aim}
     targets = {round(float(m.target_elevation_rad), 9) for m in aim}
-    if len(pulses) != 1 or len(targets) != 1 or not next(iter(pulses)) > 0.0:
+    if len(pulses) != 1 or len(targets) != 1 or not min(pulses) > 0.0:
         raise InputError(f"{path}: the commanded elevation pulse changed or was not recorded in the rest window "
                          f"({sorted(pulses)} s)")
+    (pulse_s,), (target_rad,) = pulses, targets
     raw = [m for t, m in rec.get("/bot/imu_raw") if t0 <= t <= t1]
     if len(raw) < MIN_SAMPLES:
         raise InputError(f"{path}: {len(raw)} accelerometer samples at rest; at least {MIN_SAMPLES} are needed")
@@ -154,10 +155,10 @@ def rest_window_from_recording(path: str | Path) -> RestWindow:
                          "rad/s): not at rest")
     sol = rec.last("/launcher/solution")
     w, x, y, z = (float(c) for c in plan_loading_attitude(solution_from_msg(sol)))
-    if abs(float(sol.launch_angle_rad) - next(iter(targets))) > 1e-6:
-        raise InputError(f"{path}: the servo was commanded {math.degrees(next(iter(targets))):.3f} deg, the plan "
+    if abs(float(sol.launch_angle_rad) - target_rad) > 1e-6:
+        raise InputError(f"{path}: the servo was commanded {math.degrees(target_rad):.3f} deg, the plan "
                          f"says {math.degrees(float(sol.launch_angle_rad)):.3f} deg: not the launch the plan loaded")
     sem = float(np.max(np.std(acc, axis=0, ddof=1))) / math.sqrt(acc.shape[0])
-    return RestWindow(str(path), next(iter(pulses)), next(iter(targets)), (w, x, y, z),
+    return RestWindow(str(path), pulse_s, target_rad, (w, x, y, z),
                       tuple(float(v) for v in acc.mean(axis=0)), sem, int(acc.shape[0]),  # type: ignore[arg-type]
                       float(sol.gravity_mps2))

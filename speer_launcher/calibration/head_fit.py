@@ -34,6 +34,7 @@ from speer_launcher.sensing.camera_model import imx219
 FloatArray = NDArray[np.float64]
 REQUIRED = ("range_m", "u_px", "v_px", "pan_deg", "tilt_deg", "width_px", "height_px")
 MIN_SPOTS = 3
+SF11_RANGE_M = (0.2, 120.0)  # the unit's measuring range: a reading outside it is not the card
 MAX_ROWS = 5_000
 MAX_FILE_BYTES = 1024 * 1024
 
@@ -67,8 +68,9 @@ def read_spots(path: str | Path) -> Spots:
             raise InputError(f"line {line}: image size {vals['width_px']} x {vals['height_px']} is not whole pixels")
         if not (0.0 <= vals["u_px"] < w and 0.0 <= vals["v_px"] < h):
             raise InputError(f"line {line}: spot ({vals['u_px']}, {vals['v_px']}) outside the {w} x {h} image")
-        if not 0.2 <= vals["range_m"] <= 120.0:
-            raise InputError(f"line {line}: range_m {vals['range_m']} outside the SF11's 0.2-120 m")
+        if not SF11_RANGE_M[0] <= vals["range_m"] <= SF11_RANGE_M[1]:
+            raise InputError(f"line {line}: range_m {vals['range_m']} outside the SF11's {SF11_RANGE_M[0]:g}-"
+                             f"{SF11_RANGE_M[1]:g} m")
         r.append(vals["range_m"])
         uv.append((vals["u_px"], vals["v_px"]))
         pan.append(math.radians(vals["pan_deg"]))
@@ -119,15 +121,15 @@ def spots_from_recording(path: str | Path, pan_rad: float, tilt_rad: float) -> R
         near = rv[np.abs(rt - t) <= RANGE_WINDOW_S]
         near = near[np.isfinite(near)]
         if near.size < MIN_READINGS:
-            skipped["fewer than 3 range readings around the frame"] += 1
+            skipped[f"fewer than {MIN_READINGS} range readings around the frame"] += 1
             continue
         med = float(np.median(near))
         spread = 1.4826 * float(np.median(np.abs(near - med)))
         if spread > max(STEADY_M, STEADY_REL * med):
             skipped["range moving"] += 1
             continue
-        if not 0.2 <= med <= 120.0:
-            skipped["range outside 0.2-120 m"] += 1
+        if not SF11_RANGE_M[0] <= med <= SF11_RANGE_M[1]:
+            skipped[f"range outside {SF11_RANGE_M[0]:g}-{SF11_RANGE_M[1]:g} m"] += 1
             continue
         try:
             img = image_from_msg(msg)

@@ -1,6 +1,6 @@
 """A servo's angle table from measured (pulse, angle) pairs (pure): the aim node's
 `<servo>_cal_angle_rad` / `<servo>_cal_pulse_s`, which it interpolates linearly and refuses outside;
-for the latch, which the aim node holds at one of two pulses, those two pulses (latch_patch_yaml).
+for the latch, which the aim node holds at one of two pulses, those two pulses (latch_pulses).
 
 Each commanded pulse may be measured several times (an inclinometer on the tube, approached from
 both sides): the table's point is the mean angle at that pulse, the spread at it is the servo's
@@ -104,12 +104,18 @@ def pulse_at(t: ServoTable, angle_rad: float) -> float:
     return float(np.interp(angle_rad, t.angle_rad, t.pulse_s))
 
 
-def latch_patch_yaml(t: ServoTable, closed_rad: float, open_rad: float, source: str) -> str:
+def latch_pulses(t: ServoTable, closed_rad: float, open_rad: float) -> tuple[float, float]:
     """The latch's two pulses (the aim node holds the latch at one of them, it has no table): the
-    pulse of the mechanism's closed and open angles on the measured table."""
+    pulses of the mechanism's closed and open angles on the measured table."""
     closed, opened = pulse_at(t, closed_rad), pulse_at(t, open_rad)
     if abs(closed - opened) < 50e-6:
         raise InputError(f"closed and open are {abs(closed - opened) * 1e6:.0f} us apart: the latch would barely move")
+    return closed, opened
+
+
+def latch_patch_yaml(t: ServoTable, closed_rad: float, open_rad: float, pulses_s: tuple[float, float],
+                     source: str) -> str:
+    closed, opened = pulses_s
     return (f"# speer calibrate servo latch: {t.rows} measurements from {source}\n"
             f"# review, then copy into config/aim.yaml (aim.ros__parameters): closed at "
             f"{math.degrees(closed_rad):.2f} deg, open at {math.degrees(open_rad):.2f} deg on the measured table\n"

@@ -235,8 +235,8 @@ def run_servo(args: argparse.Namespace) -> int:
                 raise InputError("latch: give --closed-deg and --open-deg (the mechanism's holding and releasing "
                                  "angles)")
             closed_rad, open_rad = math.radians(args.closed_deg), math.radians(args.open_deg)
-            patch = servo_fit.latch_patch_yaml(table, closed_rad, open_rad, source)
-            closed, opened = servo_fit.pulse_at(table, closed_rad), servo_fit.pulse_at(table, open_rad)
+            closed, opened = servo_fit.latch_pulses(table, closed_rad, open_rad)
+            patch = servo_fit.latch_patch_yaml(table, closed_rad, open_rad, (closed, opened), source)
             extra = {**extra, "latch_closed_pulse_s": closed, "latch_open_pulse_s": opened}
             detail = [*detail, f"  latch: closed {closed * 1e6:.1f} us ({args.closed_deg:g} deg), open "
                       f"{opened * 1e6:.1f} us ({args.open_deg:g} deg)"]

@@ -790,7 +790,7 @@ class SequencerNode(Node):
         return heading
 
     def turn_rover(self, turn_rad: float) -> None:
-        """The rover turns by turn_rad (its heading is kept here: the rover reports none)."""
+        """The rover turns by turn_rad (its heading is kept here too: a rover may report none)."""
         self.rover_azimuth_rad += turn_rad
         self.rover.turn_to(self.rover_azimuth_rad)
         self.get_logger().info(

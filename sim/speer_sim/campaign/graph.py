@@ -244,7 +244,11 @@ def preflight(node: Any, ex: Any) -> dict[str, Any]:
     return {"go": bool(res.go), "failed": failed, "summary": str(res.summary)}
 
 
-def restart_launcher(node: Any, ex: Any, procs: Processes, client: Any, timeout_s: float) -> dict[str, Any]:
+RESTART_SEED_STEP = 7919  # a restarted launcher's sim units draw streams of their own (a prime: no overlap)
+
+
+def restart_launcher(node: Any, ex: Any, procs: Processes, client: Any, timeout_s: float,
+                     seed: int) -> dict[str, Any]:
     """After the launcher died: start it again on the same world, read what it finds (preflight),
     run the operator's safing (detension, wheels stop, disarm; every action attempted, each result
     kept), and read preflight again until it passes (bounded). Returns what each stage said."""
@@ -252,8 +256,7 @@ def restart_launcher(node: Any, ex: Any, procs: Processes, client: Any, timeout_
     from std_srvs.srv import Trigger
 
     # a restarted unit's noise does not repeat what it measured before the restart
-    seed = next((int(a.split("=", 1)[1]) for a in procs.argv["launcher"] if a.startswith("rangefinder.seed=")), 0)
-    procs.relaunch("launcher", {"rangefinder.seed": seed + 7919})
+    procs.relaunch("launcher", {"rangefinder.seed": seed + RESTART_SEED_STEP})
     deadline = time.monotonic() + timeout_s
     while not client.server_is_ready():
         dead = procs.dead()

@@ -248,7 +248,7 @@ def run_mission(opts: MissionOptions) -> dict[str, Any]:
                     break
                 print("[sim] restarting the launcher on the same world", file=progress, flush=True)
                 frames = truth.camera_frames
-                restarts.append(restart_launcher(node, ex, procs, client, opts.start_timeout_s * 2))
+                restarts.append(restart_launcher(node, ex, procs, client, opts.start_timeout_s * 2, opts.seed))
                 print(f"[sim] after restart: {restarts[-1]}", file=progress, flush=True)
                 _spin_until(ex, lambda frames=frames: truth.camera_frames > frames, opts.start_timeout_s * 2,
                             "the restarted camera's first image", procs, truth)
