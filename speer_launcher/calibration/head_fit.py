@@ -159,8 +159,21 @@ def predicted(head: SensorHead, s: Spots, camera_path: str | Path | None = None)
     return out
 
 
+def check_pointings(head: SensorHead, s: Spots) -> None:
+    """InputError for a pan or tilt that is not a number inside the head's limits (a CSV row, or the
+    pointing an operator stated for a recording)."""
+    for name, vals, (lo, hi) in (("pan", s.pan_rad, head.pan_limits_rad), ("tilt", s.tilt_rad, head.tilt_limits_rad)):
+        bad = ~(np.isfinite(vals) & (vals >= lo - 1e-9) & (vals <= hi + 1e-9))
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            raise InputError(f"spot {i + 1}: {name} {math.degrees(float(vals[i])):g} deg outside the head's "
+                             f"{math.degrees(lo):g}..{math.degrees(hi):g} deg")
+
+
 def fit(head: SensorHead, s: Spots, camera_path: str | Path | None = None) -> AlignmentFit:
     from scipy.optimize import least_squares
+
+    check_pointings(head, s)
 
     def resid(x: FloatArray) -> FloatArray:
         h = replace(head, rangefinder_alignment_rad=(float(x[0]), float(x[1])))

@@ -209,3 +209,9 @@ def test_a_bench_recording_gives_the_alignment_within_its_sigma(tmp_path: Path) 
         w.finish()
     with pytest.raises(InputError, match="/launcher/camera/image_raw"):
         head_fit.spots_from_recording(ranges_only, 0.0, 0.0)
+    # the pointing an operator states is checked like a CSV row's: a number inside the head's limits
+    for flag, value, why in (("--tilt-deg", "inf", "tilt inf deg outside"), ("--pan-deg", "nan", "pan nan deg"),
+                             ("--pan-deg", "1e308", "pan 1e+308 deg outside"), ("--tilt-deg", "45", "tilt 45 deg")):
+        p = subprocess.run([sys.executable, "-m", "speer_launcher.cli", "calibrate", "sensor-head", str(rec), flag,
+                            value], capture_output=True, text=True, cwd=REPO, timeout=120)
+        assert p.returncode == 2 and why in p.stderr, (flag, value, p.stderr[-500:])
